@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Every test: linters, ROS-free unit tests (system Python and Python 3.8), rostest integration
+# tests. Does its own set-up. Exits non-zero on any failure and when no test ran.
+# Usage: scripts/run_tests.sh [--unit]   (--unit: skip the rostest integration tests)
+set -uo pipefail
+. "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+"$PACED5G_ROOT/scripts/setup.sh" || exit 1
+set +u; . "$PACED5G_ROOT/scripts/env.sh"; set -u
+cd "$PACED5G_ROOT"
+
+RESULTS="$PACED5G_ROOT/results/tests"
+rm -rf "$RESULTS"; mkdir -p "$RESULTS"
+status=0
+step() { log "== $*"; }
+fail() { log "FAILED: $*"; status=1; }
+
+NODE_SCRIPTS=$(find src -path '*/nodes/*' -type f -perm -u+x | sort)
+
+step "ruff (target py38)"
+ruff check --quiet . $NODE_SCRIPTS || fail ruff
+step "vermin (nothing newer than Python 3.8)"
+vermin -q -t=3.8- --violations --eval-annotations --no-tips --exclude-regex '(^|/)(build|devel|\.venv[0-9]*)/' src scripts $NODE_SCRIPTS || fail vermin
+step "catkin_lint"
+catkin_lint -W2 --strict -q src || fail catkin_lint
+
+step "unit tests (pytest, $(python --version))"
+python -m pytest -q --junitxml="$RESULTS/pytest/unit.xml" || fail "unit tests"
+
+PY38="$(ls -d /root/.pyenv/versions/3.8*/bin/python3.8 2>/dev/null | head -1)"
+[ -n "$PY38" ] || PY38="$(command -v python3.8 || true)"
+if [ -n "$PY38" ] && "$PY38" -c 'import sys' 2>/dev/null; then
+  step "ROS-free unit tests under $("$PY38" --version)"
+  V38="$PACED5G_ROOT/.venv38"
+  [ -x "$V38/bin/python" ] || "$PY38" -m venv "$V38"
+  req_sum="$(sha256sum requirements-py38.txt | cut -d' ' -f1)"
+  if [ "$(cat "$V38/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
+    "$V38/bin/pip" install -q --disable-pip-version-check -r requirements-py38.txt >"$PACED5G_STATE/pip38.log" 2>&1 \
+      && echo "$req_sum" > "$V38/.requirements.sha256" || { cat "$PACED5G_STATE/pip38.log"; fail "py3.8 venv"; }
+  fi
+  # No ROS on this path: tests that need rospy/genpy skip themselves (pytest.importorskip).
+  (unset PYTHONPATH ROS_PACKAGE_PATH CMAKE_PREFIX_PATH
+   export PYTHONPATH="$(ls -d src/*/src | tr '\n' ':')"
+   "$V38/bin/python" -m pytest -q --junitxml="$RESULTS/pytest38/unit.xml") || fail "py3.8 unit tests"
+else
+  log "no python3.8 on this machine: the Python 3.8 run is skipped (ruff and vermin still check py38)"
+fi
+
+if [ "${1:-}" != "--unit" ]; then
+  step "rostest integration tests"
+  rm -rf "$PACED5G_BUILD/test_results"
+  cmake --build "$PACED5G_BUILD" --target run_tests -- -j1 > "$RESULTS/rostest.log" 2>&1 || fail "run_tests (see $RESULTS/rostest.log)"
+  grep -E '^(\[ROSTEST\]|SUMMARY|  \* RESULT|  \* TESTS|\[Testcase)' "$RESULTS/rostest.log" | head -100
+  catkin_test_results "$PACED5G_BUILD/test_results" || fail "catkin_test_results"
+  mkdir -p "$RESULTS/rostest" && cp -r "$PACED5G_BUILD/test_results/." "$RESULTS/rostest/" 2>/dev/null
+fi
+
+step "summary"
+python scripts/summarize_tests.py "$RESULTS" || status=1
+exit $status

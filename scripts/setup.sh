@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Idempotent set-up: apt packages, the venv, catkin_make. A second run skips what is done.
+# Usage: scripts/setup.sh            (then: source scripts/env.sh)
+set -euo pipefail
+. "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+
+if [ -f /opt/ros/noetic/setup.bash ]; then
+  # Ubuntu 20.04 with ROS Noetic from packages.ros.org
+  APT_PKGS="python3-venv python3-pip python3-pytest python3-yaml python3-numpy python3-matplotlib
+    python3-cryptography python3-hypothesis python3-catkin-lint ros-noetic-ros-base
+    ros-noetic-rostest ros-noetic-rosbag ros-noetic-nav-msgs ros-noetic-geometry-msgs
+    ros-noetic-std-msgs ros-noetic-message-generation ros-noetic-message-runtime iproute2"
+else
+  # Debian 12: Debian's own ROS 1 packages (ros_comm 1.15, the Noetic line), under /usr
+  APT_PKGS="python3-venv python3-pytest python3-yaml python3-numpy python3-matplotlib
+    python3-cryptography python3-hypothesis catkin catkin-lint ros-core-dev ros-base-python-dev
+    ros-message-generation ros-message-runtime python3-rospy python3-rostest python3-rosbag
+    python3-roslaunch python3-rosmaster python3-rosnode python3-rostopic python3-rosservice
+    rosout python3-std-msgs python3-geometry-msgs python3-nav-msgs python3-sensor-msgs
+    libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev python3-genpy python3-genmsg iproute2"
+fi
+
+missing=""
+for p in $APT_PKGS; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  log "apt: installing$missing"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing
+else
+  log "apt: all packages present"
+fi
+
+# The venv sees the system's ROS modules; PyPI packages go into it (facts.md: the machine's
+# default python3 may be a pyenv one that cannot import rospy).
+SYS_PY=/usr/bin/python3
+if [ ! -x "$PACED5G_VENV/bin/python" ]; then
+  log "venv: creating $PACED5G_VENV"
+  "$SYS_PY" -m venv --system-site-packages "$PACED5G_VENV"
+fi
+req_sum="$(sha256sum "$PACED5G_ROOT/requirements.txt" | cut -d' ' -f1)"
+if [ "$(cat "$PACED5G_VENV/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
+  log "venv: installing requirements.txt"
+  "$PACED5G_VENV/bin/pip" install -q --disable-pip-version-check -r "$PACED5G_ROOT/requirements.txt" \
+    >"$PACED5G_STATE/pip.log" 2>&1 || { cat "$PACED5G_STATE/pip.log"; exit 1; }
+  echo "$req_sum" > "$PACED5G_VENV/.requirements.sha256"
+else
+  log "venv: requirements up to date"
+fi
+
+# catkin_make is incremental; skip even its configure step when no file under src/ changed.
+stamp="$PACED5G_STATE/build.stamp"
+if [ -f "$stamp" ] && [ -f "$PACED5G_DEVEL/setup.bash" ] \
+   && [ -z "$(find "$PACED5G_ROOT/src" "$PACED5G_ROOT/scripts/setup.sh" -newer "$stamp" -print -quit)" ] \
+   && [ "$(cat "$stamp")" = "$PACED5G_BUILD" ]; then
+  log "catkin: nothing changed since the last build"
+else
+  log "catkin: building"
+  (
+    set +u
+    [ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
+    . "$PACED5G_VENV/bin/activate"
+    cd "$PACED5G_ROOT"
+    catkin_make -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
+      -DCATKIN_DEVEL_PREFIX="$PACED5G_DEVEL" --build "$PACED5G_BUILD" >"$PACED5G_STATE/catkin_make.log" 2>&1 \
+      || { tail -40 "$PACED5G_STATE/catkin_make.log"; exit 1; }
+  )
+  echo "$PACED5G_BUILD" > "$stamp"
+fi
+log "ready: source scripts/env.sh"

@@ -1,0 +1,20 @@
+cmake_minimum_required(VERSION 3.0.2)
+project(paced5g_control)
+
+find_package(catkin REQUIRED)
+catkin_python_setup()
+catkin_package()
+
+# Nodes: thin rospy shells over src/paced5g_control. Keep this list in step with nodes/.
+catkin_install_python(
+  PROGRAMS
+  nodes/trajectory_generator
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+)
+
+install(DIRECTORY config launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  add_rostest(test/rostest/trajectory_hz.test)
+endif()

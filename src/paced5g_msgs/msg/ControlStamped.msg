@@ -1,0 +1,20 @@
+# Outer-loop command u = [F, phi_d, theta_d] (paper eq. 14), stamped by the MPC on the edge.
+#
+# header.stamp: edge time taken BEFORE the optimisation (paper Sec. III). It crosses the
+#   link down and comes straight back up as cmd_old; edge_now - stamp = tau_new (eq. 5).
+#   Only the edge's clock is ever compared with it.
+# header.frame_id: "world" (ENU, Z up).
+Header header
+uint64 seq            # command counter, strictly increasing per MPC run (starts at 1)
+float64 thrust        # collective thrust F [N]
+float64 roll          # desired roll phi_d [rad]
+float64 pitch         # desired pitch theta_d [rad]
+float64 yaw_rate      # desired yaw rate [rad/s] (0: the paper holds yaw at 0)
+float64 duration      # how long this command is meant to be applied [s] (the MPC period Ts)
+
+# mode: how the command was produced
+uint8 MODE_OPTIMAL=0       # solver result
+uint8 MODE_SHIFTED=1       # fallback: previous solution shifted by one stage
+uint8 MODE_HOVER=2         # fallback: hover thrust, level attitude
+uint8 MODE_UNCOMPENSATED=3 # solver result on un-predicted state (estimator off)
+uint8 mode

@@ -1,0 +1,9 @@
+# Closed-loop delay estimate from the command loop-back (paper eq. 5).
+# header.stamp: edge time the loop-back sample arrived.
+Header header
+float64 tau_new      # latest raw sample: arrival time - command stamp [s]
+float64 tau_hat      # current estimate [s]
+uint64 samples       # samples accepted into the estimate
+uint64 rejected      # samples rejected as outliers (e.g. after a link outage)
+uint64 cmd_seq       # seq of the command the sample came from
+string method        # "cumulative" (eq. 5), "ewma" or "window"

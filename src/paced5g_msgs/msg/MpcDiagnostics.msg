@@ -1,0 +1,20 @@
+# One MPC step: what the optimizer did and how the command was chosen.
+# header.stamp: the stamp of the command it produced (taken before the solve).
+Header header
+uint64 seq                 # seq of that command
+string solver              # "rti_hpipm", "ipopt", "panoc", ...
+string status              # solver's own status string
+bool success               # solver reported success (an RTI step counts as success)
+uint8 mode                 # ControlStamped.MODE_* of the command sent
+uint32 iterations
+float64 solve_time         # wall time of the solve [s]
+float64 cost               # objective value
+float64 obstacle_violation # worst penetration of the safety sphere over the horizon [m] (0 = none)
+float64 min_obstacle_distance # smallest predicted UAV-obstacle distance over the horizon [m] (inf: no obstacle)
+float64 tau                # delay the initial state was predicted over [s]
+float64 reference_offset   # time shift applied to align the reference with the state [s]
+bool deadline_missed       # the step took longer than its period
+geometry_msgs/Point[] predicted_positions # predicted UAV path over the horizon [m]
+# free-form counters (stale/invalid inputs etc.); names[i] goes with values[i]
+string[] counter_names
+uint64[] counter_values
