@@ -8,7 +8,7 @@ set -uo pipefail
 set +u; . "$PACED5G_ROOT/scripts/env.sh"; set -u
 cd "$PACED5G_ROOT"
 
-RESULTS="$PACED5G_ROOT/results/tests"
+RESULTS="${PACED5G_RESULTS:-$PACED5G_ROOT/results/tests}"
 rm -rf "$RESULTS"; mkdir -p "$RESULTS"
 status=0
 step() { log "== $*"; }

@@ -53,10 +53,9 @@ else
 fi
 
 # catkin_make is incremental; skip even its configure step when no file under src/ changed.
-stamp="$PACED5G_STATE/build.stamp"
+stamp="$PACED5G_BUILD/.paced5g-build.stamp"
 if [ -f "$stamp" ] && [ -f "$PACED5G_DEVEL/setup.bash" ] \
-   && [ -z "$(find "$PACED5G_ROOT/src" "$PACED5G_ROOT/scripts/setup.sh" -newer "$stamp" -print -quit)" ] \
-   && [ "$(cat "$stamp")" = "$PACED5G_BUILD" ]; then
+   && [ -z "$(find "$PACED5G_ROOT/src" "$PACED5G_ROOT/scripts/setup.sh" -newer "$stamp" -print -quit)" ]; then
   log "catkin: nothing changed since the last build"
 else
   log "catkin: building"
@@ -69,6 +68,6 @@ else
       -DCATKIN_DEVEL_PREFIX="$PACED5G_DEVEL" --build "$PACED5G_BUILD" >"$PACED5G_STATE/catkin_make.log" 2>&1 \
       || { tail -40 "$PACED5G_STATE/catkin_make.log"; exit 1; }
   )
-  echo "$PACED5G_BUILD" > "$stamp"
+  touch "$stamp"
 fi
 log "ready: source scripts/env.sh"

@@ -1,0 +1,108 @@
+"""The delayed-input UAV model of the paper (eqs. 1-4), for numpy and CasADi alike.
+
+State x = [p (3), v (3), phi, theta] in the world frame (ENU, Z up; m, m/s, rad); input
+u = [F (N), phi_d (rad), theta_d (rad)]; yaw held at 0 (the paper's assumption).
+
+    p_dd      = R(q) [0, 0, F]^T / m + G - A p_d          (eq. 1, eq. 4; U = R(q)[0,0,F])
+    phi_d_t   = (K_phi   phi_d   - phi)   / alpha_phi      (eq. 2)
+    theta_d_t = (K_theta theta_d - theta) / alpha_theta    (eq. 3)
+
+The input delay tau of eqs. 1-3 is not part of f: the predictors and the MPC handle it by
+shifting time (the command computed now acts tau later).
+
+With yaw 0 and ZYX Euler angles the thrust direction (third column of R) is
+[cos(phi) sin(theta), -sin(phi), cos(phi) cos(theta)]: positive pitch pushes toward +x,
+positive roll toward -y.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NX = 8
+NU = 3
+
+
+@dataclass
+class ModelParams:
+    mass: float = 0.027                     # m [kg] (Crazyflie 2.0)
+    gravity: float = 9.81                   # |G| [m/s^2]
+    drag: tuple = (0.23, 0.23, 0.1)         # diagonal of A [1/s]
+    alpha_phi: float = 0.2                  # roll time constant [s]
+    alpha_theta: float = 0.2                # pitch time constant [s]
+    k_phi: float = 1.0                      # roll gain K_phi
+    k_theta: float = 1.0                    # pitch gain K_theta
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d):
+        """Build from the ``uav_model`` mapping of config/model.yaml; unknown keys go to extra."""
+        d = dict(d or {})
+        known = {k: d.pop(k) for k in list(d) if k in cls.__dataclass_fields__ and k != "extra"}
+        if "drag" in known:
+            known["drag"] = tuple(float(a) for a in known["drag"])
+            if len(known["drag"]) != 3:
+                raise ValueError("uav_model.drag must have 3 entries, got %r" % (known["drag"],))
+        p = cls(**known, extra=d)
+        if not (p.mass > 0 and p.alpha_phi > 0 and p.alpha_theta > 0):
+            raise ValueError("uav_model: mass and time constants must be positive: %r" % (p,))
+        return p
+
+    @property
+    def hover_thrust(self):
+        """F that balances gravity at level attitude [N]."""
+        return self.mass * self.gravity
+
+    def hover_input(self):
+        return np.array([self.hover_thrust, 0.0, 0.0])
+
+
+def _backend(x):
+    """numpy for arrays, casadi for its symbolic and DM types (imported only then)."""
+    if isinstance(x, np.ndarray) or np.isscalar(x) or isinstance(x, (list, tuple)):
+        return None
+    import casadi
+
+    return casadi
+
+
+def dynamics(x, u, p):
+    """x_dot = f(x, u) of eqs. 1-4. Works on numpy arrays or CasADi expressions."""
+    ca = _backend(x)
+    if ca is None:
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        sin, cos = np.sin, np.cos
+    else:
+        sin, cos = ca.sin, ca.cos
+    vx, vy, vz, phi, theta = x[3], x[4], x[5], x[6], x[7]
+    F, phi_d, theta_d = u[0], u[1], u[2]
+    a = F / p.mass
+    ax = a * cos(phi) * sin(theta) - p.drag[0] * vx
+    ay = -a * sin(phi) - p.drag[1] * vy
+    az = a * cos(phi) * cos(theta) - p.gravity - p.drag[2] * vz
+    dphi = (p.k_phi * phi_d - phi) / p.alpha_phi
+    dtheta = (p.k_theta * theta_d - theta) / p.alpha_theta
+    if ca is None:
+        return np.array([vx, vy, vz, ax, ay, az, dphi, dtheta])
+    return ca.vertcat(vx, vy, vz, ax, ay, az, dphi, dtheta)
+
+
+def rk4_step(x, u, p, dt):
+    """One classical Runge-Kutta step of :func:`dynamics` with u held constant."""
+    k1 = dynamics(x, u, p)
+    k2 = dynamics(x + 0.5 * dt * k1, u, p)
+    k3 = dynamics(x + 0.5 * dt * k2, u, p)
+    k4 = dynamics(x + dt * k3, u, p)
+    return x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def integrate(x, u, p, duration, max_step=0.005):
+    """Integrate from x over ``duration`` seconds with u held constant (numpy only)."""
+    x = np.asarray(x, dtype=float)
+    if duration <= 0.0:
+        return x.copy()
+    n = max(1, int(np.ceil(duration / max_step)))
+    h = duration / n
+    for _ in range(n):
+        x = rk4_step(x, u, p, h)
+    return x
