@@ -1,12 +1,13 @@
 # A state predicted tau ahead of the latest odometry (paper eqs. 6-13), for the UAV or an obstacle.
 #
-# header.stamp: edge time at which this state is expected to hold, i.e. the arrival time of
-#   the odometry it came from plus tau (the moment a command sent now takes effect).
-# header.frame_id: "world" (ENU, Z up).
+# It estimates the true state at time  measurement_stamp + tau  on the SOURCE's clock (the
+# odometry's own stamp, e.g. the drone PC's or the simulator's): that is how an evaluation
+# compares it with ground truth without assuming synchronised clocks.
+# header.stamp: edge time the prediction was made. header.frame_id: "world" (ENU, Z up).
 Header header
 time measurement_stamp     # header.stamp of the odometry used (the source's clock, as received)
 time measurement_received  # edge time that odometry arrived
-float64 tau                # prediction horizon actually used [s] (0 when compensation is off)
+float64 tau                # horizon from the measurement to the predicted state [s] (0: compensation off)
 geometry_msgs/Point position   # [m]
 geometry_msgs/Vector3 velocity # [m/s]
 float64 roll               # [rad] (UAV only; 0 for an obstacle)
