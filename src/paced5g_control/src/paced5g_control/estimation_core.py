@@ -1,0 +1,201 @@
+"""The state estimator pod's logic without ROS: delay estimate, command bookkeeping, predictions.
+
+The node (nodes/state_estimator) converts messages and calls these methods with edge-clock
+times in seconds; every odd input is dropped here and counted in ``counters``.
+
+Timing (docs/interfaces.md, "Timing of a prediction"): an odometry measured at t_m reaches the
+edge at t_rx; the prediction made at edge time ``now`` is for t_m + tau with
+``tau = tau_hat + (now - t_rx)``, the moment a command stamped ``now`` lands on the drone.
+The obstacle uses its own t_rx, so both predictions refer to the same instant.
+"""
+import collections
+
+import numpy as np
+
+from paced5g_control.command_history import CommandHistory
+from paced5g_control.delay_estimator import make_delay_estimator
+from paced5g_control.odometry import state_vector
+from paced5g_control.predictor import OBSTACLE_MODELS, make_predictor
+
+Prediction = collections.namedtuple(
+    "Prediction", "active x tau measurement_stamp measurement_received predictor last_cmd_seq")
+Prediction.__doc__ = ("A prediction: active (False: no valid state), x (ndarray(8) UAV, ndarray(6) "
+                      "obstacle [p, v]), tau [s], measurement_stamp [s source clock], "
+                      "measurement_received [s edge], predictor name, last_cmd_seq (0: none).")
+
+# applied_seq: command applied on board when the odometry was taken; elapsed: for how long [s]
+_Received = collections.namedtuple("_Received", "sample arrival applied_seq elapsed")
+
+DEFAULTS = {
+    "compensation": True,           # False: the paper's "without estimator" (tau = 0)
+    "predictor": "rollout",         # rollout | paper | none
+    "paper_position_velocity": "old",  # eq. 11 velocity of the paper predictor: old | new | mean
+    "rollout_max_step": 0.01,       # RK4 step of the rollout [s]
+    "obstacle_model": "ballistic",  # ballistic (exact free fall) | euler (the paper's eq. 15)
+    "obstacle_max_age": 0.5,        # obstacle odometry older than this [s] is treated as absent
+    "max_tau": 0.5,                 # predictions never reach further than this [s] (clamped, counted)
+    "history_size": 256,            # commands kept for the rollout
+    "delay": {},                    # delay_estimator.make_delay_estimator settings
+}
+
+
+class StateEstimatorCore:
+    """Delay estimator + command history + predictor, fed with plain numbers."""
+
+    def __init__(self, params, cfg=None):
+        cfg = dict(cfg or {})
+        unknown = set(cfg) - set(DEFAULTS)
+        if unknown:
+            raise ValueError("unknown state_estimator settings: %s" % sorted(unknown))
+        c = dict(DEFAULTS, **cfg)
+        self.params = params
+        self.compensation = bool(c["compensation"])
+        name = c["predictor"] if self.compensation else "none"
+        kw = {"paper": {"position_velocity": c["paper_position_velocity"]},
+              "rollout": {"max_step": float(c["rollout_max_step"])}}.get(name, {})
+        self.predictor = make_predictor(name, params, **kw)
+        if c["obstacle_model"] not in OBSTACLE_MODELS:
+            raise ValueError("obstacle_model must be one of %s" % sorted(OBSTACLE_MODELS))
+        self.obstacle_model = c["obstacle_model"]
+        self._predict_obstacle = OBSTACLE_MODELS[self.obstacle_model]
+        self.obstacle_max_age = float(c["obstacle_max_age"])
+        self.max_tau = float(c["max_tau"])
+        self.delay = make_delay_estimator(c["delay"])
+        self.history = CommandHistory(int(c["history_size"]))
+        self.counters = collections.Counter()
+        self._uav = None
+        self._obstacle = None
+
+    # --- inputs -----------------------------------------------------------------------------
+    def on_command(self, seq, stamp, u, duration):
+        """A command the MPC sent (cmd_stamped). Returns CommandHistory's status."""
+        status = self.history.record_command(seq, stamp, u, duration)
+        self.counters["cmd_stamped_" + status] += 1
+        return status
+
+    def on_loopback(self, seq, stamp, u, duration, arrival):
+        """A loop-back (cmd_old) that reached the edge at ``arrival`` [s]. Returns (tau_new, status).
+
+        tau_new = arrival - stamp feeds the delay estimator, whether or not the seq is known (the
+        stamp travels with the command). An unknown seq (sent before this node started, or its
+        cmd_stamped lost) is recorded from the loop-back's own payload; a duplicate is ignored;
+        one whose stamp is not the recorded command's ("mismatch", an MPC run before a restart)
+        still gives a delay sample but does not mark any command as applied.
+        """
+        status = self.history.record_loopback(seq, arrival, stamp)
+        if status == "unknown":
+            self.counters["cmd_old_unknown_seq"] += 1
+            if self.history.record_command(seq, stamp, u, duration) in ("ok", "late"):
+                status = self.history.record_loopback(seq, arrival, stamp)
+        self.counters["cmd_old_" + status] += 1
+        tau_new = float(arrival) - float(stamp)
+        if status != "duplicate":
+            self.delay.update(tau_new)
+            if self.delay.last_reason is not None:
+                self.counters["delay_rejected_" + self.delay.last_reason] += 1
+        return tau_new, status
+
+    def _accept(self, kind, sample, reason, arrival, previous):
+        if sample is None:
+            self.counters["%s_odom_%s" % (kind, reason)] += 1
+            return False
+        if previous is not None and sample.stamp <= previous.sample.stamp:
+            self.counters["%s_odom_out_of_order" % kind] += 1
+            return False
+        self.counters["%s_odom_accepted" % kind] += 1
+        return True
+
+    def on_uav_odometry(self, sample, arrival, reason=None):
+        """A UAV odometry (odometry.odometry_from_msg's result) that arrived at ``arrival`` [s].
+
+        Returns True when accepted (valid and newer than the last accepted one)."""
+        if not self._accept("uav", sample, reason, arrival, self._uav):
+            return False
+        arrival = float(arrival)
+        seq = self.history.applied_seq(arrival)
+        looped = self.history.loopback_arrival(seq) if seq is not None else None
+        self._uav = _Received(sample, arrival, seq, 0.0 if looped is None else max(0.0, arrival - looped))
+        return True
+
+    def on_obstacle_odometry(self, sample, arrival, reason=None):
+        """An obstacle odometry; an inactive one is kept (it marks the obstacle absent)."""
+        if not self._accept("obstacle", sample, reason, arrival, self._obstacle):
+            return False
+        if not sample.active:
+            self.counters["obstacle_inactive"] += 1
+        self._obstacle = _Received(sample, float(arrival), None, 0.0)
+        return True
+
+    # --- outputs ----------------------------------------------------------------------------
+    def _tau(self, now, arrival):
+        if not self.compensation or self.predictor.name == "none":
+            return 0.0
+        age = float(now) - arrival
+        if age < 0.0:
+            self.counters["negative_age"] += 1
+            age = 0.0
+        tau = self.delay.tau_hat + age
+        if tau > self.max_tau:
+            self.counters["tau_clamped"] += 1
+            tau = self.max_tau
+        return tau
+
+    def predict_uav(self, now):
+        """The UAV state at the moment a command sent at edge time ``now`` lands."""
+        rec = self._uav
+        if rec is None:
+            self.counters["uav_no_odometry"] += 1
+            return Prediction(False, np.zeros(8), 0.0, 0.0, 0.0, self.predictor.name, 0)
+        tau = self._tau(now, rec.arrival)
+        x_meas = state_vector(rec.sample)
+        cmds = []
+        if tau > 0.0:
+            if rec.applied_seq is not None:
+                cmds = self.history.commands_since(rec.applied_seq, tau, rec.elapsed)
+            if not cmds:
+                self.counters["uav_no_command"] += 1   # predictor assumes hover
+        try:
+            x = self.predictor.predict(x_meas, tau, [(c.u, c.duration) for c in cmds])
+        except ValueError:
+            x = np.full(8, np.nan)
+        used = cmds[:1] if self.predictor.name == "paper" else cmds
+        last_seq = used[-1].seq if used else 0
+        active = bool(np.all(np.isfinite(x)))
+        if not active:
+            self.counters["uav_prediction_non_finite"] += 1
+            x = x_meas
+        self.counters["uav_predictions"] += 1
+        return Prediction(active, x, tau, rec.sample.stamp, rec.arrival, self.predictor.name, last_seq)
+
+    def predict_obstacle(self, now):
+        """The obstacle at the same instant as :meth:`predict_uav`; inactive when absent/stale."""
+        rec = self._obstacle
+        name = self.obstacle_model if self.predictor.name != "none" else "none"
+        if rec is None:
+            self.counters["obstacle_none"] += 1
+            return Prediction(False, np.zeros(6), 0.0, 0.0, 0.0, name, 0)
+        s = rec.sample
+        x_meas = np.concatenate([s.position, s.velocity])
+        if not s.active:
+            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+        if float(now) - rec.arrival > self.obstacle_max_age:
+            self.counters["obstacle_stale"] += 1
+            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+        tau = self._tau(now, rec.arrival)
+        p, v = self._predict_obstacle(s.position, s.velocity, tau, self.params.gravity)
+        x = np.concatenate([p, v])
+        if not np.all(np.isfinite(x)):
+            self.counters["obstacle_prediction_non_finite"] += 1
+            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+        self.counters["obstacle_predictions"] += 1
+        return Prediction(True, x, tau, s.stamp, rec.arrival, name, 0)
+
+    def status(self):
+        """All counters and the delay estimator's state, flat (for diagnostics and logs)."""
+        d = dict(self.counters)
+        d.update(("delay_" + k, v) for k, v in self.delay.status().items())
+        d.update(("history_" + k, v) for k, v in self.history.counters.items())
+        d["predictor"] = self.predictor.name
+        d["compensation"] = self.compensation
+        return d
+

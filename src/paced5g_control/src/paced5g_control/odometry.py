@@ -1,0 +1,68 @@
+"""Odometry (nav_msgs/Odometry-like) to numpy, with validity checks (ROS-free, duck-typed).
+
+Conventions (docs/interfaces.md): ``twist.twist.linear`` is the WORLD-frame velocity; the
+orientation is the body attitude quaternion, ZYX Euler (yaw, pitch, roll); an obstacle with
+``pose.covariance[0] < 0`` is inactive (a NaN there counts as inactive too).
+"""
+import collections
+import math
+
+import numpy as np
+
+OdometrySample = collections.namedtuple("OdometrySample", "stamp position velocity roll pitch yaw active")
+OdometrySample.__doc__ = ("One odometry: stamp [s, source clock], position [m] and world velocity [m/s] "
+                          "(ndarray(3)), roll, pitch, yaw [rad] (ZYX), active (bool).")
+
+QUATERNION_NORM_TOL = 0.01  # |q| may deviate this much from 1 (float32 round trips); more is corrupt
+
+
+def stamp_to_sec(t):
+    """A genpy/rospy Time (``to_sec``), or anything float() accepts, in seconds."""
+    to_sec = getattr(t, "to_sec", None)
+    return float(to_sec()) if to_sec is not None else float(t)
+
+
+def quaternion_to_euler_zyx(x, y, z, w):
+    """(roll, pitch, yaw) [rad] of a unit quaternion, ZYX convention (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def euler_zyx_to_quaternion(roll, pitch, yaw=0.0):
+    """(x, y, z, w) of the ZYX Euler angles [rad]; inverse of :func:`quaternion_to_euler_zyx`."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+def odometry_from_msg(msg):
+    """Convert a nav_msgs/Odometry-like message. Returns (OdometrySample, None) or (None, reason).
+
+    Reasons: "non_finite" (a NaN/inf in stamp, position, velocity or orientation),
+    "bad_quaternion" (norm off 1 by more than QUATERNION_NORM_TOL; a near-unit one is normalised).
+    """
+    pose, twist = msg.pose.pose, msg.twist.twist
+    q = pose.orientation
+    vals = [stamp_to_sec(msg.header.stamp), pose.position.x, pose.position.y, pose.position.z,
+            twist.linear.x, twist.linear.y, twist.linear.z, q.x, q.y, q.z, q.w]
+    vals = [float(a) for a in vals]
+    if not all(math.isfinite(a) for a in vals):
+        return None, "non_finite"
+    stamp, qv = vals[0], vals[7:11]
+    norm = math.sqrt(sum(a * a for a in qv))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOL:
+        return None, "bad_quaternion"
+    roll, pitch, yaw = quaternion_to_euler_zyx(*(a / norm for a in qv))
+    cov = getattr(msg.pose, "covariance", None)
+    active = True if cov is None or len(cov) == 0 else bool(float(cov[0]) >= 0.0)
+    return OdometrySample(stamp, np.array(vals[1:4]), np.array(vals[4:7]), roll, pitch, yaw, active), None
+
+
+def state_vector(sample):
+    """The model state x = [p, v, phi, theta] (ndarray(8)) of an OdometrySample (yaw dropped:
+    the paper holds yaw at 0)."""
+    return np.concatenate([sample.position, sample.velocity, [sample.roll, sample.pitch]])

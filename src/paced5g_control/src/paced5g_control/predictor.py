@@ -1,0 +1,179 @@
+"""State predictors: the UAV and obstacle state tau seconds after the latest odometry (ROS-free).
+
+Equation numbers are those the paper's LaTeX source compiles to, with the label in brackets:
+1-4 model (pos_dyn, phi_dyn, theta_dyn, control_mapping), 5 delay_est, 6 pos_est, 7 vel_est,
+8 vel_est_fut_1, 9 vel_est_fut_2, 10 vel_est_fut_3, 11 pos_est_fut, 12 att_est,
+13 phi_est_fut, 14 theta_est_fut, 15 obs_est_fut. (The issue text counts the roll/pitch pair as
+12-13 and the obstacle as 13; the labels are unambiguous.)
+
+Every predictor answers ``predict(x_meas, tau, inputs) -> x`` with
+    x_meas  state [p (3), v (3), phi, theta] measured at time t_m (world frame; m, m/s, rad)
+    tau     horizon [s] >= 0; the result estimates the state at t_m + tau
+    inputs  the commands acting from t_m on, in order: a sequence of (u, duration) with
+            u = [F N, phi_d rad, theta_d rad], duration [s]; the first is the command the drone
+            was applying when the odometry was taken (see command_history.CommandHistory).
+            Empty: nothing is known, the hover input (level, F = m g) is assumed.
+
+Predictors:
+- ``NoPredictor`` ("none"): the measurement itself (the paper's "without estimator").
+- ``PaperPredictor`` ("paper"): the paper's one-step estimator, eqs. 6-15 with its errors
+  corrected, using only the first input.
+- ``RolloutPredictor`` ("rollout", ours): RK4 integration of the model (eqs. 1-4) through the
+  whole input sequence, each command for its own duration, the last one extended to reach tau.
+"""
+import numpy as np
+
+from paced5g_control.model import NU, NX, dynamics, integrate
+
+
+def _check_state(x_meas, tau):
+    x = np.array(x_meas, dtype=float).reshape(-1)
+    if x.shape != (NX,):
+        raise ValueError("state must have %d entries, got %d" % (NX, x.size))
+    tau = float(tau)
+    if not (np.isfinite(tau) and tau >= 0.0):
+        raise ValueError("tau must be finite and >= 0, got %r" % (tau,))
+    if not np.all(np.isfinite(x)):
+        raise ValueError("state is not finite: %r" % (x,))
+    return x, tau
+
+
+def _check_inputs(inputs, params):
+    """Inputs as a list of (u ndarray(3), duration float); hover when empty."""
+    out = []
+    for u, d in inputs:
+        u = np.array(u, dtype=float).reshape(-1)
+        d = float(d)
+        if u.shape != (NU,) or not np.all(np.isfinite(u)) or not (np.isfinite(d) and d >= 0.0):
+            raise ValueError("bad input (u=%r, duration=%r)" % (u, d))
+        out.append((u, d))
+    return out or [(params.hover_input(), 0.0)]
+
+
+class NoPredictor:
+    """Pass the measurement through unchanged (tau is ignored)."""
+
+    name = "none"
+
+    def __init__(self, params=None):
+        self.params = params
+
+    def predict(self, x_meas, tau, inputs=()):
+        x, _ = _check_state(x_meas, tau)
+        return x
+
+
+class PaperPredictor:
+    """The paper's estimator (eqs. 6-15), one implicit-Euler step of length tau, corrected.
+
+    ``position_velocity`` picks the velocity of the position step (eq. 11):
+    "old" (the paper's: the measured velocity), "new" (the predicted one, fully implicit) or
+    "mean" (their average, the trapezoidal rule).
+    """
+
+    name = "paper"
+    POSITION_VELOCITY = ("old", "new", "mean")
+
+    def __init__(self, params, position_velocity="old"):
+        if position_velocity not in self.POSITION_VELOCITY:
+            raise ValueError("position_velocity must be one of %s" % (self.POSITION_VELOCITY,))
+        self.params = params
+        self.position_velocity = position_velocity
+
+    def predict(self, x_meas, tau, inputs=()):
+        x, tau = _check_state(x_meas, tau)
+        # Only the command being applied at the measurement, u(t - tau) in eqs. 10, 13, 14.
+        u = _check_inputs(inputs, self.params)[0][0]
+        if tau == 0.0:
+            return x
+        p = self.params
+        # eqs. 6, 7, 12: p_hat(t) = p(t - tau) etc.: the hats at t are the measurements.
+        pos, vel, phi, theta = x[0:3], x[3:6], x[6], x[7]
+        drag = np.asarray(p.drag, dtype=float)
+        # eq. 4: U(t - tau) = R(q) [0, 0, F]^T depends on the attitude; the measured one is used.
+        # U/m + G is the model's acceleration (eq. 1) plus its drag term.
+        free_acc = dynamics(x, u, p)[3:6] + drag * vel
+        # eqs. 8-10 corrected. The paper's eq. 10 writes the position p_hat(t) where the velocity
+        # is meant and puts tau outside the bracket; the implicit Euler step of eq. 1 is
+        #   v(t+tau) = (I + A tau)^-1 (v(t) + (U/m + G) tau), A diagonal so elementwise.
+        vel_new = (vel + free_acc * tau) / (1.0 + drag * tau)
+        # eq. 11: p(t+tau) = p(t) + v tau; the paper's v is the measured (old) velocity.
+        v_pos = {"old": vel, "new": vel_new, "mean": 0.5 * (vel + vel_new)}[self.position_velocity]
+        pos_new = pos + v_pos * tau
+        # eqs. 13-14 corrected. The paper subtracts the command term and multiplies the whole
+        # bracket by tau; the implicit Euler step of eqs. 2-3 is
+        #   phi(t+tau) = (1 + tau/alpha)^-1 (phi(t) + K/alpha phi_d tau).
+        phi_new = (phi + p.k_phi / p.alpha_phi * u[1] * tau) / (1.0 + tau / p.alpha_phi)
+        theta_new = (theta + p.k_theta / p.alpha_theta * u[2] * tau) / (1.0 + tau / p.alpha_theta)
+        return np.concatenate([pos_new, vel_new, [phi_new, theta_new]])
+
+
+class RolloutPredictor:
+    """Integrate eqs. 1-4 with RK4 through the commands in flight (steps of at most max_step)."""
+
+    name = "rollout"
+
+    def __init__(self, params, max_step=0.01):
+        if not max_step > 0.0:
+            raise ValueError("max_step must be positive")
+        self.params = params
+        self.max_step = float(max_step)
+
+    def predict(self, x_meas, tau, inputs=()):
+        x, tau = _check_state(x_meas, tau)
+        seq = _check_inputs(inputs, self.params)
+        remaining = tau
+        last = len(seq) - 1
+        for i, (u, d) in enumerate(seq):
+            if remaining <= 0.0:
+                break
+            step = remaining if i == last else min(d, remaining)  # the last one is extended
+            x = integrate(x, u, self.params, step, self.max_step)
+            remaining -= step
+        return x
+
+
+PREDICTORS = {"none": NoPredictor, "paper": PaperPredictor, "rollout": RolloutPredictor}
+
+
+def make_predictor(name, params, **kw):
+    """Predictor by name ("none", "paper", "rollout"); ``kw`` go to its constructor."""
+    try:
+        cls = PREDICTORS[name]
+    except KeyError:
+        raise ValueError("predictor must be one of %s, got %r" % (sorted(PREDICTORS), name)) from None
+    return cls(params, **kw)
+
+
+def _check_obstacle(p, v, tau):
+    p = np.array(p, dtype=float).reshape(3)
+    v = np.array(v, dtype=float).reshape(3)
+    tau = float(tau)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.isfinite(tau) and tau >= 0.0):
+        raise ValueError("obstacle state and tau must be finite, tau >= 0")
+    return p, v, tau
+
+
+def predict_obstacle(p, v, tau, gravity=9.81):
+    """The paper's obstacle predictor (eq. 15): one explicit Euler step under gravity.
+
+    v(t+tau) = v(t) + G tau,  p(t+tau) = p(t) + v(t) tau. The paper writes p_dot^o(t) (no hat)
+    in the position step and p*o in the text; what is meant, and implemented, is the measured
+    velocity v(t) = p_dot^o(t - tau) of eq. 15's own hats. Position error: g tau^2 / 2 downward.
+    """
+    p, v, tau = _check_obstacle(p, v, tau)
+    g = np.array([0.0, 0.0, -float(gravity)])
+    return p + v * tau, v + g * tau
+
+
+def predict_obstacle_ballistic(p, v, tau, gravity=9.81):
+    """Exact free fall (the paper's assumption: gravity is the only force on the obstacle).
+
+    p(t+tau) = p(t) + v tau + G tau^2 / 2,  v(t+tau) = v(t) + G tau.
+    """
+    p, v, tau = _check_obstacle(p, v, tau)
+    g = np.array([0.0, 0.0, -float(gravity)])
+    return p + v * tau + 0.5 * g * tau * tau, v + g * tau
+
+
+OBSTACLE_MODELS = {"euler": predict_obstacle, "ballistic": predict_obstacle_ballistic}
