@@ -8,6 +8,7 @@ catkin_package()
 # Nodes: thin rospy shells over src/paced5g_control. Keep this list in step with nodes/.
 catkin_install_python(
   PROGRAMS
+  nodes/state_estimator
   nodes/trajectory_generator
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
 )
@@ -17,4 +18,6 @@ install(DIRECTORY config launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/rostest/trajectory_hz.test)
+  add_rostest(test/rostest/estimator.test)
+  add_rostest(test/rostest/estimator_off.test)
 endif()
