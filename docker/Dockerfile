@@ -1,0 +1,86 @@
+# syntax=docker/dockerfile:1
+# PACED-5G images, built from the top of the checkout (see docker/README.md):
+#   docker build -f docker/Dockerfile --target edge    -t paced5g-edge:0.1.0    .
+#   docker build -f docker/Dockerfile --target onboard -t paced5g-onboard:0.1.0 .
+# edge: the six edge pods (ROS master, trajectory generator, state estimator, MPC, optimizer,
+# UDP tunnel), the node chosen by the pod's command; onboard: the drone-side tunnel and the
+# simulator. Debian 12 with Debian's own ROS 1 packages instead of ros:noetic:
+#   docker build -f docker/Dockerfile --build-arg BASE_IMAGE=debian:bookworm --target edge ...
+ARG BASE_IMAGE=ros:noetic-ros-base
+
+# ---- deps: system packages resolved by rosdep from the package.xml files, the PyPI pins ----
+FROM ${BASE_IMAGE} AS deps
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+ENV DEBIAN_FRONTEND=noninteractive
+COPY docker/install_deps.sh /opt/paced5g/docker/install_deps.sh
+COPY docker/rosdep/ /opt/paced5g/docker/rosdep/
+WORKDIR /ws
+# Manifests first, so a source change does not re-run rosdep.
+COPY src/paced5g_msgs/package.xml src/paced5g_msgs/package.xml
+COPY src/paced5g_control/package.xml src/paced5g_control/package.xml
+COPY src/paced5g_tunnel/package.xml src/paced5g_tunnel/package.xml
+COPY src/paced5g_sim/package.xml src/paced5g_sim/package.xml
+RUN /opt/paced5g/docker/install_deps.sh build src \
+ && apt-get update -qq && apt-get install -y -qq --no-install-recommends build-essential cmake \
+ && rm -rf /var/lib/apt/lists/*
+# The venv sees the system's ROS; casadi & co. come from PyPI at requirements.txt's versions
+# (requirements.txt is the constraints file, docker/requirements-runtime.txt names what to take).
+COPY requirements.txt docker/requirements-runtime.txt /tmp/pip/
+RUN python3 -m venv --system-site-packages /opt/paced5g/venv \
+ && /opt/paced5g/venv/bin/pip install --no-cache-dir -c /tmp/pip/requirements.txt -r /tmp/pip/requirements-runtime.txt
+ENV PATH=/opt/paced5g/venv/bin:$PATH
+
+# ---- build: catkin into an install space, one per image (only that image's packages) ----
+FROM deps AS build-edge
+COPY src/ src/
+COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
+RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_control;paced5g_tunnel"
+# The optimizer's compiled solver, built once here so that the optimizer pod is ready in
+# seconds instead of compiling at start. Needs paced5g_control.solver_cache (the optimizer's
+# precompile entry point).
+RUN source /opt/paced5g/install/setup.bash \
+ && python3 -m paced5g_control.solver_cache --build /opt/paced5g/solver-cache
+
+FROM deps AS build-onboard
+COPY src/ src/
+COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
+RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_tunnel;paced5g_sim"
+
+# ---- runtime: the base image, run-time dependencies only, the install space, a plain user ----
+FROM ${BASE_IMAGE} AS runtime
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+ENV DEBIAN_FRONTEND=noninteractive
+COPY docker/install_deps.sh /opt/paced5g/docker/install_deps.sh
+COPY docker/rosdep/ /opt/paced5g/docker/rosdep/
+COPY src/paced5g_msgs/package.xml /tmp/pkgs/paced5g_msgs/package.xml
+COPY src/paced5g_control/package.xml /tmp/pkgs/paced5g_control/package.xml
+COPY src/paced5g_tunnel/package.xml /tmp/pkgs/paced5g_tunnel/package.xml
+COPY src/paced5g_sim/package.xml /tmp/pkgs/paced5g_sim/package.xml
+RUN /opt/paced5g/docker/install_deps.sh exec /tmp/pkgs && rm -rf /tmp/pkgs \
+ && useradd --uid 10001 --user-group --create-home --shell /usr/sbin/nologin paced5g
+COPY docker/ros_entrypoint.sh /ros_entrypoint.sh
+COPY docker/pod_entrypoint.sh /usr/local/bin/paced5g-pod
+COPY docker/paced5g_probe.py /usr/local/bin/paced5g-probe
+ENV PATH=/opt/paced5g/venv/bin:$PATH \
+    PACED5G_OVERLAY=/opt/paced5g/install \
+    ROS_HOME=/tmp/ros \
+    PYTHONUNBUFFERED=1
+WORKDIR /home/paced5g
+ENTRYPOINT ["/ros_entrypoint.sh"]
+CMD ["bash"]
+
+FROM runtime AS edge
+COPY --from=build-edge /opt/paced5g/venv /opt/paced5g/venv
+COPY --from=build-edge /opt/paced5g/install /opt/paced5g/install
+COPY --from=build-edge /opt/paced5g/solver-cache /opt/paced5g/solver-cache
+ENV PACED5G_SOLVER_CACHE=/opt/paced5g/solver-cache
+USER 10001:10001
+# The pod picks the node, e.g. (k8s/base/*.yaml):
+#   /ros_entrypoint.sh /usr/local/bin/paced5g-pod --params FILE paced5g_control mpc
+CMD ["roscore", "-p", "11311"]
+
+FROM runtime AS onboard
+COPY --from=build-onboard /opt/paced5g/venv /opt/paced5g/venv
+COPY --from=build-onboard /opt/paced5g/install /opt/paced5g/install
+USER 10001:10001
+CMD ["roslaunch", "paced5g_sim", "onboard.launch"]
