@@ -1,0 +1,20 @@
+#!/usr/bin/env python3
+"""The `report` command: Table II, target checks and figures from recorded mission bags.
+
+    scripts/report.py RUN_DIR [RUN_DIR | BAG ...] --out DIR
+    scripts/report.py --edge-bag edge.bag --onboard-bag onboard.bag --out DIR
+
+See src/paced5g_sim/README_report.md. Needs rosbag, numpy, matplotlib and PyYAML; the
+workspace need not be built (the package is imported from this checkout if it is not).
+"""
+import os
+import sys
+
+try:
+    from paced5g_sim.report import main
+except ImportError:
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "paced5g_sim", "src"))
+    from paced5g_sim.report import main
+
+if __name__ == "__main__":
+    sys.exit(main())

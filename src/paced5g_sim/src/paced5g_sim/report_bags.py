@@ -1,0 +1,200 @@
+"""Read a mission's rosbags into numpy time series (for the report; no master needed).
+
+rosbag deserialises with the message definitions stored in the bag, so this works on bags
+copied to a machine without paced5g_msgs built. Topics are found by name (docs/interfaces.md,
+"What the mission records") or, when a launch file pushed them into a namespace, by a unique
+name suffix with the expected message type. A missing topic is simply absent from the result;
+a bag that cannot be read is reported in ``warnings``, never raised.
+
+Every series is a dict of arrays; ``t`` is the message's header stamp [s] (the publisher's
+clock), ``bag_t`` the time the recorder received it (the recording graph's clock).
+"""
+from __future__ import annotations
+
+import collections
+import os
+
+import numpy as np
+
+# canonical topic -> accepted message types
+TOPICS = {
+    "reference": ("paced5g_msgs/ReferenceHorizon",),
+    "uav/odometry": ("nav_msgs/Odometry",),
+    "obstacle/odometry": ("nav_msgs/Odometry",),
+    "cmd_stamped": ("paced5g_msgs/ControlStamped",),
+    "cmd_old": ("paced5g_msgs/ControlStamped",),
+    "delay": ("paced5g_msgs/DelayEstimate",),
+    "uav/predicted_state": ("paced5g_msgs/PredictedState",),
+    "obstacle/predicted_state": ("paced5g_msgs/PredictedState",),
+    "mpc/diagnostics": ("paced5g_msgs/MpcDiagnostics",),
+    "tunnel/stats": ("paced5g_msgs/TunnelStats",),
+    "sim/ground_truth": ("paced5g_msgs/SimGroundTruth",),
+    "cmd_vel": ("geometry_msgs/Twist",),
+}
+EDGE_ONLY = ("reference", "delay", "uav/predicted_state", "obstacle/predicted_state", "mpc/diagnostics", "cmd_old")
+ONBOARD_ONLY = ("sim/ground_truth", "cmd_vel")
+
+
+def _t(stamp):
+    return stamp.secs + 1e-9 * stamp.nsecs
+
+
+def _xyz(v):
+    return (v.x, v.y, v.z)
+
+
+def _odometry(msg):
+    cov0 = msg.pose.covariance[0] if len(msg.pose.covariance) else 0.0
+    return {"t": _t(msg.header.stamp), "p": _xyz(msg.pose.pose.position), "v": _xyz(msg.twist.twist.linear),
+            "active": cov0 >= 0.0}
+
+
+def _ground_truth(msg):
+    return {"t": _t(msg.header.stamp), "p": _xyz(msg.position), "v": _xyz(msg.velocity),
+            "rpy": (msg.roll, msg.pitch, msg.yaw), "locked": bool(msg.motors_locked),
+            "obstacle_active": bool(msg.obstacle_active), "obstacle_p": _xyz(msg.obstacle_position),
+            "obstacle_v": _xyz(msg.obstacle_velocity)}
+
+
+def _reference(msg):
+    if not msg.points:
+        return None
+    p0 = msg.points[0]
+    return {"t": _t(msg.header.stamp), "p": _xyz(p0.position), "v": _xyz(p0.velocity), "dt": msg.dt,
+            "shape": msg.shape}
+
+
+def _predicted(msg):
+    return {"t": _t(msg.header.stamp), "t_meas": _t(msg.measurement_stamp), "t_recv": _t(msg.measurement_received),
+            "tau": msg.tau, "p": _xyz(msg.position), "v": _xyz(msg.velocity), "active": bool(msg.active),
+            "predictor": msg.predictor, "last_cmd_seq": msg.last_cmd_seq}
+
+
+def _delay(msg):
+    return {"t": _t(msg.header.stamp), "tau_new": msg.tau_new, "tau_hat": msg.tau_hat, "samples": msg.samples,
+            "rejected": msg.rejected, "method": msg.method}
+
+
+def _command(msg):
+    return {"t": _t(msg.header.stamp), "seq": msg.seq, "thrust": msg.thrust, "roll": msg.roll, "pitch": msg.pitch,
+            "mode": msg.mode}
+
+
+def _diagnostics(msg):
+    return {"t": _t(msg.header.stamp), "seq": msg.seq, "solver": msg.solver, "status": msg.status,
+            "success": bool(msg.success), "mode": msg.mode, "iterations": msg.iterations,
+            "solve_time": msg.solve_time, "obstacle_violation": msg.obstacle_violation,
+            "min_obstacle_distance": msg.min_obstacle_distance, "tau": msg.tau,
+            "deadline_missed": bool(msg.deadline_missed)}
+
+
+def _twist(msg):
+    return {"thrust": msg.linear.z, "roll_deg": msg.linear.y, "pitch_deg": msg.linear.x}
+
+
+def _tunnel_stats(msg):
+    drops = dict(zip(msg.drop_reasons, (int(c) for c in msg.drop_counts)))
+    for ts in msg.topics:
+        for reason, count in zip(ts.drop_reasons, ts.drop_counts):
+            key = "%s:%s" % (ts.topic, reason)
+            drops[key] = drops.get(key, 0) + int(count)
+    return {"t": _t(msg.header.stamp), "endpoint": msg.endpoint, "drops": drops,
+            "messages": {"%s:%s" % (ts.topic, ts.direction): int(ts.messages) for ts in msg.topics}}
+
+
+CONVERTERS = {
+    "nav_msgs/Odometry": _odometry,
+    "paced5g_msgs/SimGroundTruth": _ground_truth,
+    "paced5g_msgs/ReferenceHorizon": _reference,
+    "paced5g_msgs/PredictedState": _predicted,
+    "paced5g_msgs/DelayEstimate": _delay,
+    "paced5g_msgs/ControlStamped": _command,
+    "paced5g_msgs/MpcDiagnostics": _diagnostics,
+    "geometry_msgs/Twist": _twist,
+    "paced5g_msgs/TunnelStats": _tunnel_stats,
+}
+# fields kept as Python lists (strings, dicts) instead of numpy arrays
+_OBJECT_FIELDS = ("shape", "predictor", "method", "solver", "status", "endpoint", "drops", "messages")
+
+
+def resolve_topics(available):
+    """Map canonical topic names to the bag's topics. ``available``: {topic: msg_type}.
+
+    Exact name (with or without the leading slash) first, else the one topic ending in
+    ``/<name>`` with an accepted type; ambiguous suffix matches are left out.
+    """
+    found = {}
+    for name, types in TOPICS.items():
+        for cand in ("/" + name, name):
+            if available.get(cand) in types:
+                found[name] = cand
+                break
+        else:
+            hits = [tp for tp, ty in available.items() if tp.endswith("/" + name) and ty in types]
+            if len(hits) == 1:
+                found[name] = hits[0]
+    return found
+
+
+def infer_role(path, available):
+    """"edge", "onboard" or "any" (use for both) from the file name, else from the topics."""
+    base = os.path.basename(path).lower()
+    if "edge" in base and "onboard" not in base:
+        return "edge"
+    if "onboard" in base:
+        return "onboard"
+    names = set(resolve_topics(available))
+    edge = bool(names & set(EDGE_ONLY))
+    onboard = bool(names & set(ONBOARD_ONLY))
+    if edge != onboard:
+        return "edge" if edge else "onboard"
+    return "any"
+
+
+def _columns(rows):
+    out = {}
+    for key in rows[0]:
+        vals = [r[key] for r in rows]
+        out[key] = vals if key in _OBJECT_FIELDS else np.asarray(vals, dtype=float)
+    return out
+
+
+def read_bag(path):
+    """Read one bag. Returns (series, info, warnings): series {canonical topic: {field: array}},
+    info {"topics": {bag topic: type}, "role": ..., "start": s, "end": s}.
+    """
+    import rosbag
+
+    warnings = []
+    try:
+        bag = rosbag.Bag(path, "r")
+    except Exception as exc:  # unindexed, truncated, not a bag: report and carry on
+        return {}, {"topics": {}, "role": None}, ["cannot read %s: %s" % (path, exc)]
+    with bag:
+        tinfo = bag.get_type_and_topic_info().topics
+        available = {tp: ti.msg_type for tp, ti in tinfo.items()}
+        mapping = resolve_topics(available)
+        info = {"topics": available, "role": infer_role(path, available), "mapping": mapping}
+        try:
+            info["start"], info["end"] = bag.get_start_time(), bag.get_end_time()
+        except Exception:  # an empty bag has no start time
+            info["start"] = info["end"] = None
+        by_topic = {bag_topic: name for name, bag_topic in mapping.items()}
+        rows = collections.defaultdict(list)
+        bad = collections.Counter()
+        try:
+            for topic, msg, t in bag.read_messages(topics=list(by_topic)):
+                name = by_topic[topic]
+                try:
+                    row = CONVERTERS[available[topic]](msg)
+                except (AttributeError, IndexError, TypeError):  # a different version of the message
+                    bad[name] += 1
+                    continue
+                if row is not None:
+                    row["bag_t"] = _t(t)
+                    rows[name].append(row)
+        except Exception as exc:  # a truncated chunk: keep what was read
+            warnings.append("%s: stopped reading after an error: %s" % (path, exc))
+    for name, n in bad.items():
+        warnings.append("%s: %d messages on %s could not be converted (different message version?)" % (path, n, name))
+    return {name: _columns(r) for name, r in rows.items()}, info, warnings

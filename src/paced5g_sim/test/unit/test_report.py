@@ -1,0 +1,353 @@
+"""The report on real rosbag files written here with known trajectories and known errors.
+
+Each synthetic run: a reference that holds for HOLD s then moves along a line (or a circle),
+ground truth = reference + a known offset, odometry sampled from the truth, predictions that
+hit the truth at measurement + tau plus a known offset, a ball passing at a known distance.
+"""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+rosbag = pytest.importorskip("rosbag")
+rospy = pytest.importorskip("rospy")
+pytest.importorskip("nav_msgs.msg")
+msgs = pytest.importorskip("paced5g_msgs.msg")
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+
+from paced5g_sim import report, report_run  # noqa: E402
+
+T0 = 1.7e9
+HOLD = 2.0  # [s] take-off hold of the reference
+SPEED = 0.5  # [m/s]
+P0 = np.array([0.0, 1.0, 0.8])
+GT_DT, ODOM_DT, CMD_DT = 0.005, 0.01, 1.0 / 30
+LINK = {"profile": "default", "down": {"delay_mean": 0.030}, "up": {"delay_mean": 0.032}}
+
+
+def ref_at(t, shape="line"):
+    s = np.maximum(np.asarray(t, dtype=float) - T0 - HOLD, 0.0)
+    if shape == "circle":  # radius 1 around the origin, starting at P0
+        w = SPEED
+        return np.column_stack([np.sin(w * s), np.cos(w * s), np.full_like(s, 0.8)])
+    return np.column_stack([SPEED * s, np.full_like(s, 1.0), np.full_like(s, 0.8)])
+
+
+def bump(t, t_c):
+    """Extra y error after a throw's closest approach: 0.3 m decaying with 0.5 s."""
+    t = np.asarray(t, dtype=float)
+    return np.where(t >= t_c, 0.3 * np.exp(-(t - t_c) / 0.5), 0.0)
+
+
+class Spec:
+    def __init__(self, **kw):
+        self.duration = 12.0  # after the hold
+        self.offset = np.array([0.0, 0.02, 0.0])
+        self.pred_offset = np.array([0.0018, -0.0024, 0.0])
+        self.tau = 0.067
+        self.predictor = "paper"
+        self.shape = "line"
+        self.throws = []  # [(t_closest, closest distance)]
+        self.__dict__.update(kw)
+
+    def truth(self, t):
+        p = ref_at(t, self.shape) + self.offset
+        for t_c, _ in self.throws:
+            p[:, 1] += bump(t, t_c)
+        return p
+
+
+def _stamp(t):
+    return rospy.Time.from_sec(float(t))
+
+
+def _odom(t, p, active=True, child="uav"):
+    m = Odometry()
+    m.header.stamp, m.header.frame_id, m.child_frame_id = _stamp(t), "world", child
+    m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z = p
+    m.pose.pose.orientation.w = 1.0
+    m.pose.covariance = [0.0 if active else -1.0] + [0.0] * 35
+    return m
+
+
+def ball_at(spec, t):
+    """Ball position and active flag: passes 0.3 s either side of each closest approach,
+    moving along x at 2 m/s, offset in z by the closest distance from the UAV's truth."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    p = np.full((len(t), 3), [5.0, 5.0, -1.0])
+    active = np.zeros(len(t), dtype=bool)
+    for t_c, dist in spec.throws:
+        sel = np.abs(t - t_c) <= 0.3 + 1e-9
+        p[sel] = spec.truth(t[sel]) + np.column_stack([2.0 * (t[sel] - t_c), 0 * t[sel], np.full(sel.sum(), dist)])
+        active |= sel
+    return p, active
+
+
+class _Bag:
+    """Collects messages and writes them ordered by record time, as ``rosbag record`` does
+    (out-of-order writes make rosbag re-read chunks and the tests slow)."""
+
+    def __init__(self, path):
+        self.path, self.rows = path, []
+
+    def __enter__(self):
+        return self
+
+    def write(self, topic, msg, t):
+        self.rows.append((t.to_sec(), len(self.rows), topic, msg, t))
+
+    def __exit__(self, *exc):
+        with rosbag.Bag(self.path, "w") as bag:
+            for _, _, topic, msg, t in sorted(self.rows, key=lambda r: r[:2]):
+                bag.write(topic, msg, t)
+
+
+def write_run(path, spec, edge=True, onboard=True, gt=True, link=True, meta=None, uav_topic="/uav/odometry"):
+    os.makedirs(path, exist_ok=True)
+    t_end = T0 + HOLD + spec.duration
+    t_gt = T0 + np.arange(0.0, HOLD + spec.duration, GT_DT)
+    t_od = T0 + np.arange(0.0, HOLD + spec.duration, ODOM_DT)
+    t_cmd = T0 + np.arange(0.0, HOLD + spec.duration, CMD_DT)
+    p_gt, p_od = spec.truth(t_gt), spec.truth(t_od)
+    b_gt, a_gt = ball_at(spec, t_gt)
+    b_od, a_od = ball_at(spec, t_od)
+    if onboard:
+        with _Bag(os.path.join(path, "onboard.bag")) as bag:
+            if gt:
+                for t, p, bp, ba in zip(t_gt, p_gt, b_gt, a_gt):
+                    m = msgs.SimGroundTruth()
+                    m.header.stamp = _stamp(t)
+                    m.position.x, m.position.y, m.position.z = p
+                    m.orientation.w = 1.0
+                    m.motor_thrust = [0.066] * 4
+                    m.obstacle_active = bool(ba)
+                    m.obstacle_position.x, m.obstacle_position.y, m.obstacle_position.z = bp
+                    bag.write("/sim/ground_truth", m, m.header.stamp)
+            for t, p, bp, ba in zip(t_od, p_od, b_od, a_od):
+                bag.write(uav_topic, _odom(t, p), _stamp(t))
+                bag.write("/obstacle/odometry", _odom(t, bp, ba, "obstacle"), _stamp(t))
+            for k, t in enumerate(t_cmd):
+                if k % 50 == 7:  # every 50th command lost on the way down
+                    continue
+                c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
+                c.header.stamp = _stamp(t)
+                bag.write("/cmd_stamped", c, _stamp(t + 0.03))
+                tw = Twist()
+                tw.linear.z = 36300
+                bag.write("/cmd_vel", tw, _stamp(t + 0.03))
+    if edge:
+        with _Bag(os.path.join(path, "edge.bag")) as bag:
+            for k, t in enumerate(t_cmd):
+                h = msgs.ReferenceHorizon(dt=CMD_DT, shape=spec.shape)
+                h.header.stamp = _stamp(t)
+                for q in ref_at(t + CMD_DT * np.arange(3), spec.shape):
+                    pt = msgs.ReferencePoint()
+                    pt.position.x, pt.position.y, pt.position.z = q
+                    h.points.append(pt)
+                bag.write("/reference", h, _stamp(t))
+                c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
+                c.header.stamp = _stamp(t)
+                bag.write("/cmd_stamped", c, _stamp(t + 0.004))
+                if k % 50 != 7:
+                    bag.write("/cmd_old", c, _stamp(t + 0.067))
+                tau_new = 0.067 + 0.005 * math.sin(k)
+                d = msgs.DelayEstimate(tau_new=tau_new, tau_hat=0.067, samples=k + 1, method="cumulative")
+                d.header.stamp = _stamp(t + tau_new)
+                bag.write("/delay", d, d.header.stamp)
+                # solve times 2..6 ms; the step at k == 200 (6.7 s, inside the window) missed its deadline
+                g = msgs.MpcDiagnostics(seq=k + 1, solver="rti_hpipm", success=True, mode=c.mode,
+                                        solve_time=0.002 + 0.001 * (k % 5), deadline_missed=(k == 200),
+                                        min_obstacle_distance=float("inf"))
+                g.header.stamp = _stamp(t)
+                bag.write("/mpc/diagnostics", g, _stamp(t + 0.005))
+            for k, t in enumerate(t_od):
+                t_rx = t + 0.03
+                bag.write(uav_topic, _odom(t, p_od[k]), _stamp(t_rx))
+                tau = spec.tau
+                target = spec.truth([t + tau])[0]
+                ps = msgs.PredictedState(tau=tau, active=True, predictor=spec.predictor)
+                ps.header.stamp = ps.measurement_received = _stamp(t_rx)
+                ps.measurement_stamp = _stamp(t)
+                ps.position.x, ps.position.y, ps.position.z = target + spec.pred_offset
+                bag.write("/uav/predicted_state", ps, _stamp(t_rx + 0.001))
+    if link:
+        with open(os.path.join(path, "link.json"), "w") as f:
+            json.dump(LINK, f)
+    if meta is not None:
+        with open(os.path.join(path, "run.yaml"), "w") as f:
+            for k, v in meta.items():
+                f.write("%s: %s\n" % (k, json.dumps(v)))
+    return t_end
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    out["with"] = str(root / "s1_with")
+    write_run(out["with"], Spec())
+    out["without"] = str(root / "s1_without")
+    write_run(out["without"], Spec(offset=np.array([0.05, 0.30, -0.02]), tau=0.0, predictor="none"))
+    out["obstacle"] = str(root / "s2")
+    # throw 1 passes 0.30 m away (clear of r_s + r_d = 0.25), throw 2 at 0.08 m (inside r_d = 0.10)
+    write_run(out["obstacle"], Spec(throws=[(T0 + HOLD + 4.0, 0.30), (T0 + HOLD + 8.0, 0.08)]),
+              meta={"scenario": 2, "r_s": 0.15, "r_d": 0.10, "link_profile": "default"})
+    return out
+
+
+def test_tracking_rms_is_the_known_offset_after_hold_and_settle(runs):
+    run = report_run.load_run(runs["with"])
+    assert run.hold_end() == pytest.approx(T0 + HOLD, abs=1e-6)
+    w = run.window()
+    assert w[0] == pytest.approx(T0 + HOLD + report_run.DEFAULT_SETTLE, abs=1e-6)
+    r = report_run.tracking_rms(run)
+    assert r["y"] == pytest.approx(0.02, abs=1e-6)
+    assert r["x"] == pytest.approx(0.0, abs=1e-6) and r["z"] == pytest.approx(0.0, abs=1e-6)
+    assert r["euc"] == pytest.approx(0.02, abs=1e-6)
+    assert r["actual"] == "sim/ground_truth"
+    # 10 s of 200 Hz truth inside the window (the reference ends one sample early)
+    assert abs(r["n"] - 10.0 / GT_DT) <= 8
+
+
+def test_tracking_rms_of_the_uncompensated_run_and_its_detection(runs):
+    run = report_run.load_run(runs["without"])
+    assert run.compensation is False and run.kind == "without" and run.predictor == "none"
+    r = report_run.tracking_rms(run)
+    assert (r["x"], r["y"], r["z"]) == pytest.approx((0.05, 0.30, 0.02), abs=1e-6)
+    assert r["euc"] == pytest.approx(math.sqrt(0.05 ** 2 + 0.30 ** 2 + 0.02 ** 2), abs=1e-6)
+    assert report_run.load_run(runs["with"]).kind == "with"
+
+
+def test_explicit_window_overrides_inference(runs):
+    run = report_run.load_run(runs["obstacle"])
+    t_c = T0 + HOLD + 4.0
+    quiet = report_run.tracking_rms(run, (T0 + HOLD + 1.0, T0 + HOLD + 3.5))
+    assert quiet["euc"] == pytest.approx(0.02, abs=1e-6)
+    noisy = report_run.tracking_rms(run, (t_c, t_c + 1.0))
+    assert noisy["euc"] > 0.1
+
+
+def test_tracking_on_a_circle_within_interpolation_error(tmp_path):
+    write_run(str(tmp_path), Spec(shape="circle", duration=6.0))
+    r = report_run.tracking_rms(str(tmp_path))
+    # points[0] at 30 Hz interpolated linearly: chord error <= (v dt)^2 / 8r = 35 um
+    assert r["y"] == pytest.approx(0.02, abs=1e-4)
+    assert r["x"] < 1e-4 and r["euc"] == pytest.approx(0.02, abs=1e-4)
+
+
+def test_estimation_rms_is_the_known_prediction_offset(runs):
+    r = report_run.estimation_rms(runs["with"])
+    assert r["x"] == pytest.approx(0.0018, abs=1e-6) and r["y"] == pytest.approx(0.0024, abs=1e-6)
+    assert r["z"] == pytest.approx(0.0, abs=1e-6) and r["euc"] == pytest.approx(0.003, abs=1e-6)
+    assert abs(r["n"] - 10.0 / ODOM_DT) <= 8
+
+
+def test_obstacle_distances_per_throw_and_recovery(runs):
+    run = report_run.load_run(runs["obstacle"])
+    assert run.scenario == 2 and run.kind == "obstacle" and run.radii == (0.15, 0.10)
+    dmin, per = report_run.obstacle_min_distance(run)
+    assert len(per) == 2
+    assert per[0]["min_distance"] == pytest.approx(0.30, abs=1e-6)
+    assert per[1]["min_distance"] == pytest.approx(0.08, abs=1e-6) and dmin == per[1]["min_distance"]
+    assert per[0]["t_min"] == pytest.approx(T0 + HOLD + 4.0, abs=1e-6)
+    assert per[0]["launch"] == pytest.approx(T0 + HOLD + 3.7, abs=GT_DT)
+    # error 0.02 + 0.3 exp(-s / 0.5) falls below 0.10 m after 0.5 ln(0.3 / 0.08) s
+    expect = 0.5 * math.log(0.3 / 0.08)
+    rec = report_run.recovery_time(run)
+    assert rec == [pytest.approx(expect, abs=GT_DT + 1e-6)] * 2
+    assert report_run.recovery_time(run, since="launch")[0] == pytest.approx(expect + 0.3, abs=GT_DT + 1e-6)
+    # the obstacle's prediction is not recorded in this run
+    assert report_run.estimation_rms(run, which="obstacle") is None
+
+
+def test_delay_rate_and_solver_summaries(runs):
+    run = report_run.load_run(runs["with"])  # read once, shared by the calls below
+    d = report_run.delay_summary(run)
+    assert d["link"]["closed_loop"] == pytest.approx(0.062)
+    assert d["tau_hat_rel_error"] == pytest.approx(0.067 / 0.062 - 1.0)
+    assert d["tau_new"]["mean"] == pytest.approx(0.067, abs=0.001)
+    c = report_run.command_rate(run)
+    assert c["edge"]["mean"] == pytest.approx(30.0, rel=1e-3)
+    assert c["lost_down"] == pytest.approx(1 / 50, abs=0.005) and c["lost_loopback"] == pytest.approx(1 / 50, abs=0.005)
+    s = report_run.solver_summary(run)
+    assert s["solve_time"]["p50"] == pytest.approx(0.004) and s["solve_time"]["max"] == pytest.approx(0.006)
+    assert s["deadline_missed"] == 1 and s["steps"] == pytest.approx(300, abs=2)
+    assert s["solver"] == "rti_hpipm" and s["modes"] == {"optimal": s["steps"]}
+    lat = report_run.edge_latency(run)
+    # command recorded 4 ms after its stamp; the newest prediction arrived at most 10 ms earlier
+    assert 0.004 <= lat["p50"] <= 0.0145 and lat["max"] <= 0.0145
+
+
+def _png(path):
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89PNG\r\n\x1a\n" and os.path.getsize(path) > 5000
+
+
+def test_report_command_writes_table_targets_and_figures(runs, tmp_path):
+    out = str(tmp_path / "rep")
+    assert report.main([runs["with"], runs["without"], runs["obstacle"], "--out", out]) == 0
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    for paper in ("4.46", "3.75", "5.70", "6.45", "32.99", "33.55", "0.49", "0.69"):
+        assert "| %s |" % paper in md
+    assert "| with estimator | ours: s1_with | 0.00 | 2.00 | 0.00 | 2.00 | 2.00 |" in md
+    assert "| estimation error | ours: s1_with | 0.18 | 0.24 | 0.00 | 0.30 | 0.30 |" in md
+    assert "| without estimator | ours: s1_without | 5.00 | 30.00 | 2.00 | 30.48 |" in md
+    assert "| Euclidean RMS with estimator <= 3.0 cm (paper 5.70) | 2.00 cm | yes |" in md
+    assert "| estimation error RMS <= 0.5 cm (paper 0.69) | 0.30 cm | yes |" in md
+    assert "| without estimator >= 5x worse (paper 5.9x) | 15.2x | yes |" in md
+    assert "s2 throw 2: min UAV-ball distance >= r_d = 0.10 m | 8.0 cm | **no** |" in md
+    assert "s2 throw 1: min UAV-ball distance >= r_d = 0.10 m | 30.0 cm | yes |" in md
+    figs = ["fig3_delay_s1_with.png", "fig4_tracking_error.png", "fig5_trajectories.png", "fig6_estimation_error.png",
+            "fig7_obstacle.png", "solver_time.png", "obstacle_distance_s2.png"]
+    for name in figs:
+        assert _png(os.path.join(out, name)), name
+        assert "](%s)" % name in md
+    with open(os.path.join(out, "metrics.json")) as f:
+        metrics = json.load(f)
+    assert metrics["runs"]["s1_with"]["tracking"]["y"] == pytest.approx(0.02, abs=1e-6)
+    assert len(metrics["runs"]["s2"]["throws"]) == 2
+
+
+def test_real_flight_bags_without_ground_truth_and_with_a_namespace(tmp_path):
+    """Edge bag only, topics under /cf1: odometry stands in for the truth, and the report says so."""
+    run_dir = str(tmp_path / "flight")
+    write_run(run_dir, Spec(), onboard=False, link=False, uav_topic="/cf1/uav/odometry")
+    r = report_run.tracking_rms(run_dir)
+    assert r["actual"].startswith("edge uav/odometry")
+    assert r["y"] == pytest.approx(0.02, abs=1e-6)
+    e = report_run.estimation_rms(run_dir)
+    assert e["euc"] == pytest.approx(0.003, abs=1e-6)
+    out = str(tmp_path / "rep")
+    assert report.main(["--edge-bag", os.path.join(run_dir, "edge.bag"), "--name", "flight", "--out", out]) == 0
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    assert "ground truth: not recorded, edge uav/odometry" in md
+    assert "link's true delay: no link.json" in md
+    assert "| with estimator | ours: flight | 0.00 | 2.00 |" in md
+
+
+def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
+    bare = str(tmp_path / "bare")
+    os.makedirs(bare)
+    with rosbag.Bag(os.path.join(bare, "onboard.bag"), "w") as bag:
+        bag.write("/cmd_vel", Twist(), _stamp(T0))
+    broken = str(tmp_path / "broken")
+    os.makedirs(broken)
+    with open(os.path.join(broken, "edge.bag"), "wb") as f:
+        f.write(b"#ROSBAG V2.0\nthis is not a bag")
+    with open(os.path.join(broken, "run.yaml"), "w") as f:
+        f.write("[not, a, mapping]\n")
+    out = str(tmp_path / "rep")
+    assert report.main([bare, broken, "--out", out]) == 0
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    assert "bare: tracking error: no /reference" in md
+    assert "bare: actual position: no sim/ground_truth and no uav/odometry" in md
+    assert "broken: cannot read" in md and "run.yaml" in md
+    assert "| with estimator | paper (hardware) | 4.46 |" in md
+    assert report_run.tracking_rms(bare) is None and report_run.obstacle_min_distance(bare) == (None, [])
+    assert report_run.recovery_time(bare) == [] and report_run.solver_summary(bare) is None
