@@ -41,6 +41,12 @@ class Source:
         self.t0 = None
 
     def run(self):
+        try:
+            self._run()
+        except rospy.ROSException:  # shut down while publishing or sleeping: the test is over
+            pass
+
+    def _run(self):
         rate = rospy.Rate(500)
         pending, seq, n_odom = [], 0, 0
         self.t0 = rospy.get_time()
@@ -120,13 +126,18 @@ class EstimatorTest(unittest.TestCase):
         with self.cond:
             self.assertTrue(self.cond.wait_for(pred, timeout=TIMEOUT), "timed out waiting for " + what)
 
+    def _diag(self):
+        return {kv.key: kv.value for kv in self.diags[-1].status[0].values} if self.diags else {}
+
     def test_estimator(self):
         # 4 s of traffic: ~120 loop-backs, ~380 valid odometry, obstacle inactive for the last second
-        self._wait(lambda: len(self.delays) >= 110 and len(self.uav) >= 350 and len(self.diags) >= 3
-                   and any(not o.active for o in self.obstacle[-20:]), "delay, predictions, diagnostics")
+        self._wait(lambda: len(self.delays) >= 110 and len(self.uav) >= 350
+                   and any(not o.active for o in self.obstacle[-20:]), "delay and predictions")
+        # the diagnostics come at 1 Hz: wait for one that has seen the obstacle go inactive
+        self._wait(lambda: int(self._diag().get("obstacle_inactive", 0)) > 0, "diagnostics")
         with self.cond:
             uav, obstacle, delays = list(self.uav), list(self.obstacle), list(self.delays)
-            diag = {kv.key: kv.value for kv in self.diags[-1].status[0].values}
+            diag = self._diag()
 
         # tau_hat converges to the scripted loop-back delay (plus ROS transport: a few ms)
         last = delays[-1]
@@ -141,7 +152,7 @@ class EstimatorTest(unittest.TestCase):
         self.assertTrue(all(m.active for m in uav))
         self.assertGreaterEqual(int(diag["uav_odom_non_finite"]), 10)   # the injected NaN odometry
         self.assertEqual(int(diag["uav_odom_accepted"]), int(diag["uav_predictions"]))
-        self.assertGreater(int(diag["obstacle_inactive"]), 0)
+        self.assertEqual(diag["predictor"], "rollout" if self.compensation else "none")
 
         late = uav[len(uav) // 2:]  # after tau_hat has settled
         sent = self.source.sent
