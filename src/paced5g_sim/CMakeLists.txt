@@ -5,7 +5,12 @@ find_package(catkin REQUIRED)
 catkin_python_setup()
 catkin_package()
 
-# Nodes: thin rospy shells over src/paced5g_sim. Add catkin_install_python(PROGRAMS nodes/...) here.
+# Nodes: thin rospy shells over src/paced5g_sim. Keep this list in step with nodes/.
+catkin_install_python(
+  PROGRAMS
+  nodes/crazyflie_sim
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+)
 
 install(DIRECTORY config launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 

@@ -1,0 +1,15 @@
+<launch>
+  <!-- The onboard side's stand-in for the drone and the motion capture (onboard master). -->
+  <arg name="scenario" default="scenario1" doc="name of a file in config/scenarios, without .yaml"/>
+  <arg name="scenario_file" default="$(find paced5g_sim)/config/scenarios/$(arg scenario).yaml"/>
+  <arg name="real_time_factor" default="1.0"/>
+  <arg name="publish_clock" default="false"/>
+  <arg name="stats_file" default=""/>
+  <!-- config files are keyed by node name, so they load at the launch root -->
+  <rosparam command="load" file="$(find paced5g_sim)/config/crazyflie.yaml"/>
+  <rosparam command="load" ns="crazyflie_sim/scenario" file="$(arg scenario_file)"/>
+  <param name="crazyflie_sim/real_time_factor" value="$(arg real_time_factor)"/>
+  <param name="crazyflie_sim/publish_clock" value="$(arg publish_clock)"/>
+  <param name="crazyflie_sim/stats_file" value="$(arg stats_file)"/>
+  <node pkg="paced5g_sim" type="crazyflie_sim" name="crazyflie_sim" output="screen" required="true"/>
+</launch>

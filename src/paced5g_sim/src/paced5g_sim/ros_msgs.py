@@ -1,0 +1,70 @@
+"""Fill ROS messages from the simulator's plain tuples (needs the message modules, not a master).
+
+Conventions (docs/interfaces.md): frame "world" (ENU), child "uav"/"obstacle",
+twist.linear = world-frame velocity, an inactive obstacle has pose.covariance[0] = -1.
+Messages are filled in place so a node can reuse one object per topic (rospy serialises on
+publish, so reuse is safe and saves allocations at 100-500 Hz).
+"""
+from geometry_msgs.msg import Point, Quaternion, Vector3
+from nav_msgs.msg import Odometry
+
+from paced5g_msgs.msg import LinkStats, SimGroundTruth
+
+
+def new_odometry(child):
+    msg = Odometry()
+    msg.header.frame_id = "world"
+    msg.child_frame_id = child
+    return msg
+
+
+def fill_odometry(msg, stamp, sample, position_var, orientation_var):
+    """sample = (active, position, quaternion (w, x, y, z), velocity)."""
+    active, p, q, v = sample
+    msg.header.stamp = stamp
+    pose, lin = msg.pose.pose, msg.twist.twist.linear
+    pose.position.x, pose.position.y, pose.position.z = p
+    o = pose.orientation
+    o.w, o.x, o.y, o.z = q
+    lin.x, lin.y, lin.z = v
+    cov = [0.0] * 36
+    if active:
+        cov[0] = cov[7] = cov[14] = position_var
+        cov[21] = cov[28] = cov[35] = orientation_var
+    else:
+        cov[0] = -1.0
+    msg.pose.covariance = cov
+    return msg
+
+
+def fill_ground_truth(msg, stamp, gt):
+    msg.header.stamp = stamp
+    msg.header.frame_id = "world"
+    msg.position = Point(*gt["position"])
+    msg.velocity = Vector3(*gt["velocity"])
+    w, x, y, z = gt["orientation"]
+    msg.orientation = Quaternion(x, y, z, w)
+    msg.roll, msg.pitch, msg.yaw = gt["roll"], gt["pitch"], gt["yaw"]
+    msg.motor_thrust = list(gt["motor_thrust"])
+    msg.motors_locked = bool(gt["motors_locked"])
+    msg.obstacle_active = bool(gt["obstacle_active"])
+    msg.obstacle_position = Point(*gt["obstacle_position"])
+    msg.obstacle_velocity = Vector3(*gt["obstacle_velocity"])
+    return msg
+
+
+def new_ground_truth():
+    return SimGroundTruth()
+
+
+def link_stats_msg(stamp, direction, profile, s):
+    """LinkStats from one direction's :meth:`paced5g_sim.link.ChannelStats.as_dict`."""
+    msg = LinkStats()
+    msg.header.stamp = stamp
+    msg.direction, msg.profile = direction, profile
+    for k in ("received", "delivered", "dropped_loss", "dropped_outage", "duplicated", "reordered"):
+        setattr(msg, k, int(s[k]))
+    msg.delay_mean, msg.delay_std = float(s["delay_mean"]), float(s["delay_std"])
+    msg.histogram_edges = [float(e) for e in s["histogram_edges"]]
+    msg.histogram_counts = [int(c) for c in s["histogram_counts"]]
+    return msg
