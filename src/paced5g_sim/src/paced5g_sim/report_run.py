@@ -23,7 +23,13 @@ A run directory holds (every file optional except at least one bag):
   eval_start     evaluation window start [s, absolute]   end of the reference's hold + settle
   eval_end       evaluation window end [s, absolute]     end of the reference / ground truth
   settle         margin after the hold [s]               2.0
+  hold           take-off hold [s] (only used when the   the reference's first movement
+                 reference never moves, e.g. hover)
+  link           the link counters (as link.json)        link.json
   ============== ======================================= =====================================
+
+  Keys may also sit under a nested ``spec:`` mapping (the mission runner writes its run
+  specification there); top-level keys win, and null counts as absent.
 
 "Actual" position: ``sim/ground_truth`` when recorded, else the onboard ``uav/odometry``,
 else the edge one (a real flight); the report says which.
@@ -70,6 +76,18 @@ def load_json(path, warnings):
     except Exception as exc:
         warnings.append("cannot read %s: %s" % (path, exc))
         return None
+
+
+def flatten_meta(meta):
+    """run.yaml as one flat dict: keys under a nested ``spec`` mapping (the mission runner's
+    layout) fill in what the top level leaves out or sets to null."""
+    flat = {k: v for k, v in (meta or {}).items() if v is not None}
+    spec = flat.get("spec")
+    if isinstance(spec, dict):
+        for k, v in spec.items():
+            if v is not None:
+                flat.setdefault(k, v)
+    return flat
 
 
 def link_delays(link):
@@ -132,8 +150,8 @@ class Run:
 
     def __init__(self, bags, name=None, meta=None, link=None, source=None, warnings=None):
         self.bags = list(bags)  # [(role or None, path)]
-        self.meta = dict(meta or {})
-        self.link = link
+        self.meta = flatten_meta(meta)
+        self.link = link if link is not None else self.meta.get("link")
         self.source = source
         self.name = str(self.meta.get("name") or name or (os.path.basename(os.path.normpath(source)) if source else "run"))
         self.warnings = list(warnings or [])
@@ -264,9 +282,15 @@ class Run:
         return (None if r_s is None else float(r_s)), (None if r_d is None else float(r_d))
 
     def hold_end(self):
-        """Time the reference starts moving (end of the take-off hold), or None."""
+        """Time the reference starts moving (end of the take-off hold), or None. For a
+        reference that never moves, its first stamp plus run.yaml's ``hold`` if given."""
         ref = self.get("reference")
-        return M.hold_end(ref["t"], ref["p"]) if ref is not None else None
+        if ref is None or not len(ref["t"]):
+            return None
+        h = M.hold_end(ref["t"], ref["p"])
+        if h is None and self.meta.get("hold") is not None:
+            h = float(np.min(ref["t"])) + float(self.meta["hold"])
+        return h
 
     def t0(self):
         """Origin of the run's time axes: end of hold, else the first reference / actual sample."""

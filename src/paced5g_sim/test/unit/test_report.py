@@ -194,7 +194,9 @@ def runs(tmp_path_factory):
     out["obstacle"] = str(root / "s2")
     # throw 1 passes 0.30 m away (clear of r_s + r_d = 0.25), throw 2 at 0.08 m (inside r_d = 0.10)
     write_run(out["obstacle"], Spec(throws=[(T0 + HOLD + 4.0, 0.30), (T0 + HOLD + 8.0, 0.08)]),
-              meta={"scenario": 2, "r_s": 0.15, "r_d": 0.10, "link_profile": "default"})
+              meta={"name": "s2", "r_s": 0.15, "r_d": 0.10, "live_wall_time": T0,  # the mission runner's layout
+                    "spec": {"scenario": "scenario2", "compensation": True, "link_profile": "default", "r_s": None,
+                             "solver": ""}})
     return out
 
 
@@ -228,6 +230,18 @@ def test_explicit_window_overrides_inference(runs):
     assert quiet["euc"] == pytest.approx(0.02, abs=1e-6)
     noisy = report_run.tracking_rms(run, (t_c, t_c + 1.0))
     assert noisy["euc"] > 0.1
+
+
+def test_run_yaml_window_is_used(runs):
+    bags = [("edge", os.path.join(runs["obstacle"], "edge.bag")), ("onboard", os.path.join(runs["obstacle"], "onboard.bag"))]
+    t_c = T0 + HOLD + 4.0
+    run = report_run.Run(bags, meta={"eval_start": t_c, "eval_end": t_c + 0.5})
+    assert run.window() == (t_c, t_c + 0.5)
+    r = report_run.tracking_rms(run)
+    # |e| = 0.02 + 0.3 exp(-s / 0.5) over 0.5 s: RMS from the closed form
+    s = np.arange(0.0, 0.5 + 1e-9, GT_DT)
+    assert r["euc"] == pytest.approx(np.sqrt(np.mean((0.02 + 0.3 * np.exp(-s / 0.5)) ** 2)), rel=1e-6)
+    assert run.link is None and run.kind == "obstacle"  # no link.json given, ball seen in the truth
 
 
 def test_tracking_on_a_circle_within_interpolation_error(tmp_path):
