@@ -122,8 +122,8 @@ class Report:
             self.missing["figures"].append("%s: no data" % fname)
 
     def _group_figures(self, tag, runs):
-        s1 = [r for r in runs if r.kind in ("with", "without")]
-        with_est = [r for r in runs if r.kind == "with"]
+        s1 = [r for r in runs if r.kind in ("with", "without", "unknown")]  # unknown: e.g. a user's own flight
+        with_est = [r for r in runs if r.kind in ("with", "unknown")]
         obst = [r for r in runs if r.kind == "obstacle"]
         sfx = "" if len(self.groups) == 1 else "_" + _slug(tag)
         if s1:
@@ -134,7 +134,7 @@ class Report:
                          with_est or obst)
         if obst:
             self._figure("obstacle_avoidance", "Fig. 7: obstacle avoidance%s" % tag_note(tag), "fig7_obstacle%s.png" % sfx,
-                         obst, with_est)
+                         obst, [r for r in runs if r.kind == "with"])
         self._figure("solver_time", "Solver time%s" % tag_note(tag), "solver_time%s.png" % sfx, runs)
 
     # ---- markdown --------------------------------------------------------------------------
@@ -206,7 +206,8 @@ class Report:
         out = ["### %s" % run.name, ""]
         w = m["window"]
         out.append("- scenario %d, %s; predictor %s; solver %s; link profile %s" % (
-            m["scenario"], {"with": "estimator on", "without": "estimator off"}.get(m["kind"], m["kind"]),
+            m["scenario"], {"with": "estimator on", "without": "estimator off", "obstacle": "obstacle thrown",
+                            "unknown": "estimator on/off unknown"}[m["kind"]],
             m["predictor"] or "n/a", m["solver"] or "n/a", m["link_profile"] or "n/a"))
         out.append("- evaluation window: %s s to %s s after the take-off hold (absolute %s to %s); actual position from %s" % (
             _f(None if w[0] is None else w[0] - m["t0"]), _f(None if w[1] is None else w[1] - m["t0"]),

@@ -26,14 +26,29 @@ def _save(fig, path):
     return path
 
 
+def _finish_time_plot(fig, ax, path, ylabel, title, xnote=""):
+    """Labels, grid and legend of a one-axis plot over time, then save."""
+    ax.set_xlabel("time since end of take-off hold [s]%s" % xnote)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
 def _label(run):
     return "%s (%s)" % (run.name, {"with": "with estimator", "without": "without estimator",
                                    "obstacle": "obstacle thrown"}.get(run.kind, run.kind))
 
 
-def _error_panels(series, path, unit, scale, title):
-    """Per-axis and Euclidean error over time. ``series``: [(label, t_rel, e (n, 3), t_eval_rel)]."""
-    series = [s for s in series if s[1].size]
+def _error_panels(runs, series_of, path, unit, scale, title):
+    """Per-axis and Euclidean error over time of each run; ``series_of(run)`` gives (t, e) or None."""
+    series = []
+    for run in runs:
+        ts = series_of(run, window=False)
+        if ts is not None and ts[0].size:
+            t0, w = run.t0(), run.window()
+            series.append((_label(run), ts[0] - t0, ts[1], None if w[0] is None else w[0] - t0))
     if not series:
         return None
     fig, axs = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
@@ -65,34 +80,18 @@ def delay(run, path):
     true = R.link_delays(run.link)["closed_loop"]
     if true:
         ax.axhline(1e3 * true, color="k", ls="--", lw=1, label="link emulator's true mean (down + up)")
-    ax.set_xlabel("time since end of take-off hold [s]")
-    ax.set_ylabel("closed-loop delay [ms]")
-    ax.set_title("Closed-loop delay: %s" % run.name)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish_time_plot(fig, ax, path, "closed-loop delay [ms]", "Closed-loop delay: %s" % run.name)
 
 
 def tracking_error(runs, path):
     """Fig. 4: tracking error over time, with vs without the estimator."""
-    series = []
-    for run in runs:
-        ts = R.tracking_series(run, window=False)
-        if ts is not None:
-            t0, w = run.t0(), run.window()
-            series.append((_label(run), ts[0] - t0, ts[1], None if w[0] is None else w[0] - t0))
-    return _error_panels(series, path, "cm", 100.0, "Tracking error (actual - reference)")
+    return _error_panels(runs, R.tracking_series, path, "cm", 100.0, "Tracking error (actual - reference)")
 
 
 def estimation_error(runs, path):
     """Fig. 6: estimation error per axis and Euclidean (prediction vs truth at its target time)."""
-    series = []
-    for run in runs:
-        es = R.estimation_series(run, window=False)
-        if es is not None:
-            t0, w = run.t0(), run.window()
-            series.append((_label(run), es[0] - t0, es[1], None if w[0] is None else w[0] - t0))
-    return _error_panels(series, path, "mm", 1000.0, "Estimation error (predicted - true at measurement + tau)")
+    return _error_panels(runs, R.estimation_series, path, "mm", 1000.0,
+                         "Estimation error (predicted - true at measurement + tau)")
 
 
 def _eval_slice(run, t, p):
@@ -193,12 +192,7 @@ def solver_time(runs, path):
             periods.append(float(np.median(np.diff(np.sort(d["t"])))))
     if periods:
         ax.axhline(1e3 * np.median(periods), color="k", ls="--", lw=1, label="loop period")
-    ax.set_xlabel("time since end of take-off hold [s] (x: deadline missed)")
-    ax.set_ylabel("solve time [ms]")
-    ax.set_title("Optimizer solve time")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish_time_plot(fig, ax, path, "solve time [ms]", "Optimizer solve time", " (x: deadline missed)")
 
 
 def obstacle_distance(run, path):
@@ -221,9 +215,4 @@ def obstacle_distance(run, path):
         if r_s is not None:
             ax.axhline(r_s + r_d, color="tab:orange", ls="--", lw=1, label="r_s + r_d = %.2f m" % (r_s + r_d))
     ax.set_ylim(bottom=0)
-    ax.set_xlabel("time since end of take-off hold [s]")
-    ax.set_ylabel("UAV-ball distance [m]")
-    ax.set_title("Distance to the thrown ball: %s" % run.name)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish_time_plot(fig, ax, path, "UAV-ball distance [m]", "Distance to the thrown ball: %s" % run.name)

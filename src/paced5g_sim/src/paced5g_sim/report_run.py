@@ -237,19 +237,20 @@ class Run:
             return not bool(np.any(cmd["mode"] == MODE_UNCOMPENSATED))
         return None
 
+    def _meta_or_bag(self, key, topic, field):
+        """run.yaml's ``key``, else the most common value of ``field`` on ``topic``."""
+        if self.meta.get(key):
+            return str(self.meta[key])
+        s = self.get(topic)
+        return most_common(s[field]) if s is not None else None
+
     @property
     def predictor(self):
-        if self.meta.get("predictor"):
-            return str(self.meta["predictor"])
-        ps = self.get("uav/predicted_state")
-        return most_common(ps["predictor"]) if ps is not None else None
+        return self._meta_or_bag("predictor", "uav/predicted_state", "predictor")
 
     @property
     def solver(self):
-        if self.meta.get("solver"):
-            return str(self.meta["solver"])
-        d = self.get("mpc/diagnostics")
-        return most_common(d["solver"]) if d is not None else None
+        return self._meta_or_bag("solver", "mpc/diagnostics", "solver")
 
     @property
     def link_profile(self):
