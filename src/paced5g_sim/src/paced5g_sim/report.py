@@ -201,6 +201,23 @@ class Report:
             return []
         return ["| target | measured | met |", "|---|---|---|"] + ["| %s | %s | %s |" % r for r in rows]
 
+    def _profiles(self):
+        """One row per link profile: delay, Euclidean RMS with / without, their ratio, estimation."""
+        lines = ["| link profile | tau_hat (ms) | link mean (ms) | with estimator Euc (cm) | without Euc (cm) | "
+                 "without / with | estimation Euc (cm) |", "|---|---|---|---|---|---|---|"]
+        for tag, runs in self.groups.items():
+            def first(kind, key, runs=runs):
+                vals = [self.metrics[r.name][key] for r in runs if r.kind == kind and self.metrics[r.name][key]]
+                return vals[0]["euc"] if vals else None
+            w, wo, est = first("with", "tracking"), first("without", "tracking"), first("with", "estimation")
+            delays = [self.metrics[r.name]["delay"] for r in runs]
+            tau = next((d["tau_hat_final"] for d in delays if "tau_hat_final" in d), None)
+            link = next((d["link"]["closed_loop"] for d in delays if d["link"]["closed_loop"]), None)
+            lines.append("| %s | %s | %s | %s | %s | %s | %s |" % (
+                tag, _f(tau, 1e3, 1), _f(link, 1e3, 1), _f(w, 100), _f(wo, 100),
+                "%.1fx" % (wo / w) if (w and wo is not None) else "n/a", _f(est, 100)))
+        return lines
+
     def _run_details(self, run):
         m = self.metrics[run.name]
         out = ["### %s" % run.name, ""]
@@ -315,6 +332,8 @@ class Report:
             targets = self._targets(runs, best)
             if targets:
                 md += ["", "### Targets, link profile %s" % tag, ""] + targets
+        if len(self.groups) > 1:
+            md += ["", "## Across link profiles (where compensation stops being enough)", ""] + self._profiles()
         md += ["", "## Per run"]
         for run in self.runs:
             md += [""] + self._run_details(run)

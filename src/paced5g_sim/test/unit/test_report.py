@@ -326,6 +326,20 @@ def test_report_command_writes_table_targets_and_figures(runs, tmp_path):
     assert len(metrics["runs"]["s2"]["throws"]) == 2
 
 
+def test_runs_of_two_link_profiles_get_one_table_each_and_a_comparison(runs, tmp_path):
+    cloud = str(tmp_path / "cloud_with")
+    write_run(cloud, Spec(offset=np.array([0.0, 0.06, 0.0])), meta={"link_profile": "cloud"})
+    out = str(tmp_path / "rep")
+    assert report.main([runs["with"], runs["without"], cloud, "--out", out, "--no-figures"]) == 0
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    assert "## Table II: position tracking, link profile default" in md
+    assert "## Table II: position tracking, link profile cloud" in md
+    assert "| default | 67.0 | 62.0 | 2.00 | 30.48 | 15.2x | 0.30 |" in md
+    assert "| cloud | 67.0 | 62.0 | 6.00 | n/a | n/a | 0.30 |" in md
+    assert not [f for f in os.listdir(out) if f.endswith(".png")]
+
+
 def test_real_flight_bags_without_ground_truth_and_with_a_namespace(tmp_path):
     """Edge bag only, topics under /cf1: odometry stands in for the truth, and the report says so."""
     run_dir = str(tmp_path / "flight")
@@ -336,7 +350,7 @@ def test_real_flight_bags_without_ground_truth_and_with_a_namespace(tmp_path):
     e = report_run.estimation_rms(run_dir)
     assert e["euc"] == pytest.approx(0.003, abs=1e-6)
     out = str(tmp_path / "rep")
-    assert report.main(["--edge-bag", os.path.join(run_dir, "edge.bag"), "--name", "flight", "--out", out]) == 0
+    assert report.main(["--edge-bag", os.path.join(run_dir, "edge.bag"), "--name", "flight", "--out", out, "--no-figures"]) == 0
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     assert "ground truth: not recorded, edge uav/odometry" in md
