@@ -9,6 +9,7 @@ catkin_package()
 catkin_install_python(
   PROGRAMS
   nodes/crazyflie_sim
+  nodes/link_emulator
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
 )
 
@@ -16,5 +17,5 @@ install(DIRECTORY config launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  # add_rostest(test/rostest/<name>.test)
+  add_rostest(test/rostest/sim_hover.test)
 endif()

@@ -1,0 +1,258 @@
+"""The link emulator: a UDP relay applying a :class:`paced5g_sim.link.Channel` per direction.
+
+Topology (like a NAT between the drone and the edge):
+
+    onboard tunnel --(dials --listen)--> [relay] --(own socket)--> edge tunnel (--edge)
+                   <--(to the onboard's last address)--        <--
+
+Up = onboard -> edge, down = edge -> onboard; each direction has its own independent channel.
+
+Timing: one thread, one heap of departures. Arrival times come from the kernel's receive
+timestamps (SO_TIMESTAMPNS) where available, so a datagram that arrives while the relay is busy
+is still delayed from the moment it arrived. The loop sleeps in select() until shortly before
+the next departure and spins the last ``spin`` seconds, which keeps the departure error well
+under a millisecond on an idle core (the kernel's timer slack alone is ~50 us).
+
+Counters go to ``--stats-file`` as JSON (rewritten every ``stats_period`` s and at exit;
+format: {"profile", "seed", "elapsed", "up": {...}, "down": {...}}, per direction the keys of
+:meth:`paced5g_sim.link.ChannelStats.as_dict`), and a summary is printed at exit.
+"""
+import argparse
+import heapq
+import json
+import os
+import select
+import signal
+import socket
+import struct
+import sys
+import threading
+import time
+
+from paced5g_sim.link import channels, load_profile
+
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)   # Linux value; Python does not export it
+_TS = struct.Struct("@ll")                                # struct timespec
+_ANC = socket.CMSG_SPACE(_TS.size)
+MAX_DATAGRAM = 65535
+
+
+def parse_addr(s):
+    host, _, port = s.rpartition(":")
+    if not host or not port.isdigit():
+        raise argparse.ArgumentTypeError("expected HOST:PORT, got %r" % (s,))
+    return host, int(port)
+
+
+def enable_timestamps(sock):
+    """Ask the kernel to stamp each received datagram (SO_TIMESTAMPNS). False if unsupported."""
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        return True
+    except OSError:
+        return False
+
+
+def recv_stamped(sock):
+    """(data, address, kernel receive time on the realtime clock or None) of one datagram."""
+    data, anc, _, addr = sock.recvmsg(MAX_DATAGRAM, _ANC)
+    for level, typ, raw in anc:
+        if level == socket.SOL_SOCKET and typ == SO_TIMESTAMPNS and len(raw) >= _TS.size:
+            sec, nsec = _TS.unpack(raw[:_TS.size])
+            return data, addr, sec + nsec * 1e-9
+    return data, addr, None
+
+
+def write_json_atomic(path, data):
+    tmp = "%s.tmp.%d" % (path, os.getpid())
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=1)
+    os.replace(tmp, path)
+
+
+class LinkRelay:
+    def __init__(self, listen, edge, up, down, spin=0.0003, clock=time.monotonic):
+        self.up, self.down = up, down
+        self.spin, self.clock = spin, clock
+        self.onboard = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.onboard.bind(listen)
+        self.edge = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.edge.bind((listen[0], 0))
+        self.edge.connect(edge)       # only the edge's datagrams come back on this socket
+        self.kernel_ts = True
+        for s in (self.onboard, self.edge):
+            s.setblocking(False)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+            self.kernel_ts = enable_timestamps(s) and self.kernel_ts
+        self.peer = None              # the onboard side's last address (NAT-style answer-back)
+        self.heap = []
+        self._n = 0
+        self.t0 = None
+        self.recv_errors = 0
+
+    @property
+    def listen_address(self):
+        return self.onboard.getsockname()
+
+    @property
+    def edge_side_address(self):
+        """Where the edge sees the onboard side's datagrams come from."""
+        return self.edge.getsockname()
+
+    def close(self):
+        self.onboard.close()
+        self.edge.close()
+
+    # --- receiving -----------------------------------------------------------------------------
+    def _drain(self, sock, channel, direction):
+        offset = time.time() - self.clock()     # realtime -> our clock
+        while True:
+            try:
+                data, addr, t_real = recv_stamped(sock)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:                     # e.g. ICMP port unreachable from a not-yet-started edge
+                self.recv_errors += 1
+                continue
+            t = self.clock() if t_real is None else t_real - offset
+            if direction == "up":
+                self.peer = addr
+            for dep, seq in channel.admit(t - self.t0):
+                heapq.heappush(self.heap, (dep + self.t0, self._n, direction, seq, t, data))
+                self._n += 1
+
+    # --- sending -------------------------------------------------------------------------------
+    def _send_due(self):
+        heap = self.heap
+        while heap and heap[0][0] <= self.clock():
+            due, _, direction, seq, t_in, data = heapq.heappop(heap)
+            ch = self.up if direction == "up" else self.down
+            try:
+                if direction == "up":
+                    self.edge.send(data)
+                elif self.peer is None:
+                    ch.stats.c["dropped_no_peer"] += 1
+                    continue
+                else:
+                    self.onboard.sendto(data, self.peer)
+            except OSError:
+                ch.stats.c["dropped_send_error"] += 1
+                continue
+            t_out = self.clock()
+            ch.delivered(seq, t_in - self.t0, due - self.t0, t_out - self.t0)
+
+    def run(self, should_stop, on_idle=None, idle=0.05):
+        """Relay until ``should_stop()``. ``on_idle(now, slack)`` runs every turn of the loop with the
+        time to the next departure, so housekeeping can wait for a gap in the traffic."""
+        self.t0 = self.clock() if self.t0 is None else self.t0
+        socks = [self.onboard, self.edge]
+        chans = {self.onboard: (self.up, "up"), self.edge: (self.down, "down")}
+        while not should_stop():
+            self._send_due()
+            now = self.clock()
+            wait = (self.heap[0][0] - now) if self.heap else idle
+            if on_idle is not None and on_idle(now, wait):
+                now = self.clock()
+                wait = (self.heap[0][0] - now) if self.heap else idle
+            timeout = max(0.0, min(wait, idle) - self.spin)
+            ready, _, _ = select.select(socks, [], [], timeout)
+            for s in ready:
+                self._drain(s, *chans[s])
+            if self.heap:
+                due = self.heap[0][0]
+                if due - self.clock() <= self.spin:
+                    while self.clock() < due:   # the short final spin
+                        pass
+
+    def stats(self, profile_name="", seed=None):
+        now = self.clock()
+        return {"profile": profile_name, "seed": seed, "elapsed": (now - self.t0) if self.t0 else 0.0,
+                "kernel_timestamps": self.kernel_ts, "recv_errors": self.recv_errors,
+                "peer": "%s:%d" % self.peer if self.peer else "",
+                "up": self.up.stats.as_dict(), "down": self.down.stats.as_dict()}
+
+
+def summary(stats):
+    """Human-readable counters, one line per direction."""
+    lines = ["link %s (seed %s), %.1f s:" % (stats["profile"], stats["seed"], stats["elapsed"])]
+    for d in ("up", "down"):
+        s = stats[d]
+        ms = lambda v: "-" if v is None else "%.2f" % (1e3 * v)  # noqa: E731
+        lines.append("  %-4s received %d delivered %d dropped loss %d outage %d other %d duplicated %d "
+                     "reordered %d | delay mean %s std %s max %s ms | error p99 %s ms" % (
+                         d, s["received"], s["delivered"], s["dropped_loss"], s["dropped_outage"],
+                         s["dropped_no_peer"] + s["dropped_send_error"], s["duplicated"], s["reordered"],
+                         ms(s["delay_mean"]), ms(s["delay_std"]), ms(s["delay_max"]), ms(s["delivery_error_p99"])))
+    return "\n".join(lines)
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="link_emulator", description="User-space 5G link emulator (UDP relay).")
+    ap.add_argument("--profile", default="default", help="name in config/link_profiles or a YAML path")
+    ap.add_argument("--listen", type=parse_addr, default=("127.0.0.1", 47100),
+                    help="onboard-facing address the onboard tunnel dials (default 127.0.0.1:47100)")
+    ap.add_argument("--edge", type=parse_addr, default=("127.0.0.1", 47000),
+                    help="the edge tunnel's address (default 127.0.0.1:47000)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--stats-file", default="", help="write the counters here as JSON (periodically and at exit)")
+    ap.add_argument("--stats-period", type=float, default=1.0, help="seconds between stats-file updates")
+    ap.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until signalled)")
+    ap.add_argument("--spin", type=float, default=0.0003, help="busy-wait this long before a departure [s]")
+    ap.add_argument("--ros-stats", action="store_true",
+                    help="also publish paced5g_msgs/LinkStats on link/stats (needs ROS_MASTER_URI)")
+    ap.add_argument("--quiet", action="store_true", help="no summary at exit")
+    return ap
+
+
+def main(argv=None, on_stats=None):
+    """CLI entry point; ``on_stats(stats_dict)`` is called at each stats period (ROS publishing)."""
+    args = build_parser().parse_args(argv)
+    try:
+        prof = load_profile(args.profile)
+        up, down = channels(prof, args.seed)
+    except (OSError, ValueError) as e:
+        print("link_emulator: %s" % e, file=sys.stderr)
+        return 2
+    try:
+        relay = LinkRelay(args.listen, args.edge, up, down, spin=args.spin)
+    except OSError as e:
+        print("link_emulator: cannot bind %s:%d: %s" % (args.listen + (e,)), file=sys.stderr)
+        return 2
+    stop = []
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.append(True))
+    start = time.monotonic()
+    end = start + args.duration if args.duration > 0 else None
+    next_stats = [start]
+
+    def report():
+        st = relay.stats(prof["name"], args.seed)
+        if args.stats_file:
+            write_json_atomic(args.stats_file, st)
+        if on_stats is not None:
+            on_stats(st)
+
+    def on_idle(now, slack):
+        # write in a gap of > 3 ms between departures, or anyway once a period late
+        if now >= next_stats[0] and (slack > 0.003 or now >= next_stats[0] + args.stats_period):
+            next_stats[0] = now + args.stats_period
+            report()
+            return True
+        return False
+
+    print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s" % (
+        prof["name"], args.listen[0], relay.listen_address[1], args.edge[0], args.edge[1], args.seed,
+        "" if relay.kernel_ts else " (no kernel timestamps)"), flush=True)
+    try:
+        relay.run(lambda: bool(stop) or (end is not None and time.monotonic() >= end), on_idle)
+    finally:
+        report()
+        relay.close()
+    if not args.quiet:
+        print(summary(relay.stats(prof["name"], args.seed)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
