@@ -6,6 +6,8 @@ python3-numpy:
   debian: [python3-numpy]
 python3-pytest:
   debian: [python3-pytest]
+python3-rospkg:
+  debian: [python3-rospkg]
 python3-setuptools:
   debian: [python3-setuptools]
 python3-yaml:

@@ -4,5 +4,9 @@ kind: Kustomization
 configMapGenerator:
   - name: paced5g-config
     files:
+      - edge.yaml
+      - estimator.yaml
       - model.yaml
+      - mpc.yaml
+      - optimizer.yaml
       - trajectory.yaml

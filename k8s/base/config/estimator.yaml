@@ -1,0 +1,24 @@
+# State estimator pod (paper Sec. II-B.1): delay estimate from the command loop-back (eq. 5) and
+# the UAV / obstacle states predicted tau ahead of the latest odometry (eqs. 6-15, corrected).
+# The UAV model is read from the shared relative parameter "uav_model" (config/model.yaml).
+state_estimator:
+  compensation: true       # false: the paper's "without estimator" (latest odometry, tau = 0)
+  predictor: rollout       # rollout (model integrated through the commands in flight) | paper | none
+  paper_position_velocity: old  # paper predictor, eq. 11: old (the paper's) | new | mean
+  rollout_max_step: 0.02   # RK4 step of the rollout [s] (position error ~1e-8 m over 150 ms)
+  obstacle_model: ballistic  # ballistic (exact free fall) | euler (the paper's eq. 15)
+  obstacle_max_age: 0.5    # obstacle odometry older than this [s] counts as no obstacle
+  max_tau: 0.5             # predictions are clamped to this horizon [s] (counted)
+  history_size: 256        # commands remembered for the rollout (~8.5 s at 30 Hz)
+  delay:
+    method: cumulative     # cumulative (eq. 5 exactly) | ewma | window
+    prior: 0.0             # tau_hat before the first loop-back [s] (eq. 5: tau(0) = 0)
+    max_delay: 1.0         # samples above this [s] are rejected (e.g. after a link outage)
+    outlier_k: 6.0         # reject samples this many robust sigmas off the recent median (0: off)
+    outlier_history: 50    # samples in that median / MAD
+    outlier_min_samples: 10  # no outlier gate before this many samples
+    outlier_floor: 0.01    # smallest robust sigma [s]
+    ewma_weight: 0.05      # method ewma: weight of the newest sample
+    window: 60             # method window: samples averaged (2 s at 30 Hz)
+  log_period: 10.0         # counters to the log every this many seconds (0: never)
+  diagnostics_period: 1.0  # diagnostic_msgs/DiagnosticArray on "diagnostics" [s] (0: never)

@@ -1,0 +1,178 @@
+"""Static checks of docker/Dockerfile (no Docker engine here): it parses, what it copies exists,
+and every program the manifests run is in the image, coming from this checkout."""
+import os
+import re
+import shutil
+import subprocess
+
+import pytest
+
+import manifests as m
+
+# Programs the pods run that come from ROS itself, with the rosdep key that brings them.
+FROM_ROS = {"roscore": "roslaunch"}
+
+
+def _read(rel):
+    with open(os.path.join(m.ROOT, rel)) as f:
+        return f.read()
+
+
+def _run_steps(stage):
+    stage_of, out = None, []
+    for _, ins, arg in m.dockerfile_instructions():
+        if ins == "FROM":
+            stage_of = arg.split()[-1]
+        elif ins == "RUN" and stage_of == stage:
+            out.append(arg)
+    return out
+
+
+def test_stages_and_bases():
+    ins = m.dockerfile_instructions()
+    assert ins[0][1] == "ARG" and ins[0][2] == "BASE_IMAGE=ros:noetic-ros-base"
+    parents = m.stage_parents()
+    assert parents["deps"] == parents["runtime"] == "${BASE_IMAGE}"
+    assert parents["edge"] == parents["onboard"] == "runtime"  # the slim stage, not the build one
+    assert {"build-edge", "build-onboard"} <= set(parents)
+    assert "debian:bookworm" in _read("docker/Dockerfile") and "debian:bookworm" in _read("docker/README.md")
+
+
+def test_every_copy_source_exists_in_the_build_context():
+    stages = []
+    for stage, srcs, dest, frm in m.copies():
+        if frm is not None:
+            assert frm in stages, "COPY --from=%s before that stage" % frm
+            continue
+        for s in srcs:
+            assert os.path.exists(os.path.join(m.ROOT, s)), s
+            assert m.dockerignore_includes(s), "%s is excluded by docker/Dockerfile.dockerignore" % s
+        if stage not in stages:
+            stages.append(stage)
+    assert not m.dockerignore_includes("build/x") and not m.dockerignore_includes(".venv/bin/python")
+
+
+def test_entrypoint_user_and_workspace_scripts():
+    final = {}
+    stage = None
+    for _, ins, arg in m.dockerfile_instructions():
+        if ins == "FROM":
+            stage = arg.split()[-1]
+        elif ins in ("ENTRYPOINT", "USER"):
+            final.setdefault(stage, {})[ins] = arg
+    assert final["runtime"]["ENTRYPOINT"] == '["/ros_entrypoint.sh"]'
+    for target in ("edge", "onboard"):
+        uid = final[target]["USER"].split(":")[0]
+        assert uid.isdigit() and int(uid) != 0, target
+    entry = m.to_workspace("/ros_entrypoint.sh")
+    assert entry and os.access(entry, os.X_OK)
+    text = _read(os.path.relpath(entry, m.ROOT))
+    assert "setup.bash" in text and 'exec "$@"' in text
+
+
+def _manifest_programs(objs):
+    """(deployment, program path or name) for every command a container or probe runs."""
+    for d in m.of_kind(objs, "Deployment"):
+        spec = m.pod_spec(d)
+        for c in spec["containers"] + spec.get("initContainers", []):
+            argv = list(c.get("command", [])) + list(c.get("args", []))
+            yield d, argv[0]
+            if argv[0] == "/ros_entrypoint.sh":
+                yield d, argv[1]
+            for probe in ("startupProbe", "readinessProbe", "livenessProbe"):
+                if probe in c:
+                    yield d, c[probe]["exec"]["command"][0]
+
+
+@pytest.mark.skipif(m.kubectl() is None, reason="kubectl is not installed (it renders the kustomizations)")
+def test_every_program_a_manifest_runs_is_in_the_image():
+    keys = re.search(r'EXTRA_KEYS="([^"]*)"', _read("docker/install_deps.sh")).group(1).split()
+    seen = set()
+    for d, prog in _manifest_programs(m.render("k8s/base")):
+        seen.add(prog)
+        if prog in FROM_ROS:
+            assert FROM_ROS[prog] in keys, prog
+            continue
+        local = m.to_workspace(prog)
+        assert local, "%s runs %s, which the image does not COPY" % (d["metadata"]["name"], prog)
+        assert os.access(local, os.X_OK), local
+    assert {"/ros_entrypoint.sh", m.POD_ENTRYPOINT, m.PROBE, "roscore"} <= seen
+
+
+def _cmake_programs(pkg):
+    text = _read("src/%s/CMakeLists.txt" % pkg)
+    block = re.search(r"catkin_install_python\((.*?)\)", text, re.S)
+    return set(re.findall(r"nodes/([\w-]+)", block.group(1))) if block else set()
+
+
+@pytest.mark.skipif(m.kubectl() is None, reason="kubectl is not installed (it renders the kustomizations)")
+@pytest.mark.parametrize("deploy", ["trajectory-generator", "state-estimator", "mpc", "optimizer", "udp-tunnel"])
+def test_node_a_pod_starts_exists_and_is_installed(deploy):
+    d = m.by_name(m.render("k8s/base"), "Deployment")[deploy]
+    _params, pkg, exe, _args = m.pod_invocation(m.main_container(d))
+    node = os.path.join(m.ROOT, "src", pkg, "nodes", exe)
+    if not os.path.exists(node):
+        pytest.skip("contract node %s/%s not in the workspace yet" % (pkg, exe))
+    assert os.access(node, os.X_OK)
+    assert exe in _cmake_programs(pkg), "%s/CMakeLists.txt does not install nodes/%s" % (pkg, exe)
+    whitelist = [s for s in _run_steps("build-edge") if "catkin_install.sh" in s]
+    assert whitelist and pkg in whitelist[0], "the edge image does not build %s" % pkg
+
+
+def test_pip_runtime_names_are_pinned_in_requirements():
+    pins = dict(ln.strip().split("==") for ln in _read("requirements.txt").splitlines()
+                if ln.strip() and not ln.startswith("#"))
+    names = [ln.strip() for ln in _read("docker/requirements-runtime.txt").splitlines()
+             if ln.strip() and not ln.startswith("#")]
+    assert names and all(n in pins for n in names), (names, sorted(pins))
+
+
+def test_solver_cache_step_names_an_existing_module():
+    step = [s for s in _run_steps("build-edge") if "solver_cache" in s]
+    assert len(step) == 1
+    module = re.search(r"python3 -m ([\w.]+)", step[0]).group(1)
+    path = os.path.join(m.ROOT, "src", module.split(".")[0], "src", *module.split(".")) + ".py"
+    if not os.path.exists(path):
+        pytest.skip("%s (the optimizer's precompile entry point) is not written yet" % module)
+    assert "--build" in _read(os.path.relpath(path, m.ROOT))
+
+
+@pytest.mark.skipif(not os.path.exists("/usr/share/python3-rosdep2/debian.yaml") or os.path.exists("/opt/ros/noetic"),
+                    reason="needs Debian 12 with python3-rosdep2 (the debian:bookworm image path)")
+def test_rosdep_resolves_every_key_on_debian12():
+    for mode in ("build", "exec"):
+        res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "install_deps.sh"), "--simulate", mode, "src"],
+                             cwd=m.ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True,
+                             timeout=120)
+        assert res.returncode == 0, res.stdout
+        pkgs = set(re.findall(r"apt-get install -y (\S+)", res.stdout))
+        pkgs |= set(re.search(r"^apt-get install (.*)$", res.stdout, re.M).group(1).split())
+        assert {"python3-rospy", "python3-numpy", "python3-rosmaster", "rosout"} <= pkgs, sorted(pkgs)
+        if mode == "build":
+            assert {"catkin", "ros-message-generation"} <= pkgs
+        policy = subprocess.run(["apt-cache", "policy"] + sorted(pkgs), stdout=subprocess.PIPE,
+                                universal_newlines=True, timeout=120).stdout
+        candidates = dict(re.findall(r"^(\S+):\n\s+Installed: .*\n\s+Candidate: (\S+)", policy, re.M))
+        unknown = [p for p in sorted(pkgs) if candidates.get(p, "(none)") == "(none)"]
+        assert not unknown, "no such Debian 12 package: %s" % unknown
+
+
+@pytest.mark.skipif(shutil.which("catkin_make") is None, reason="needs catkin (ROS) to build the install space")
+def test_install_space_holds_what_the_edge_pods_run(tmp_path):
+    step = [s for s in _run_steps("build-edge") if "catkin_install.sh" in s][0]
+    pkgs = re.search(r'"([^"]+)"', step).group(1)
+    env = dict(os.environ, PACED5G_WS=m.ROOT, PACED5G_BUILD_DIR=str(tmp_path / "build"),
+               PACED5G_PREFIX=str(tmp_path / "install"), PACED5G_PYTHON=shutil.which("python3"))
+    res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "catkin_install.sh"), pkgs], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-3000:]
+    inst = tmp_path / "install"
+    for pkg in pkgs.split(";"):
+        if pkg == "paced5g_msgs":
+            assert list((inst / "lib" / "python3" / "dist-packages" / "paced5g_msgs" / "msg").glob("_*.py"))
+            continue
+        for exe in _cmake_programs(pkg):
+            assert os.access(str(inst / "lib" / pkg / exe), os.X_OK), (pkg, exe)
+        for cfg in os.listdir(os.path.join(m.ROOT, "src", pkg, "config")):
+            assert (inst / "share" / pkg / "config" / cfg).exists(), (pkg, cfg)
+    assert not (inst / "lib" / "paced5g_sim").exists(), "the edge image must not carry the simulator"

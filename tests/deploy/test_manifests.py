@@ -1,0 +1,260 @@
+"""Offline checks of the kustomize base and overlays: render, validate, and the wiring rules."""
+import glob
+import os
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+import yaml
+
+import manifests as m
+
+pytestmark = pytest.mark.skipif(m.kubectl() is None, reason="kubectl is not installed (it renders the kustomizations)")
+
+KDIRS = m.kustomizations()
+MASTER_PORT = 11311
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    return {k: m.render(k) for k in KDIRS}
+
+
+def test_base_and_two_drone_overlays_render(rendered):
+    assert KDIRS[0] == "k8s/base" and len(KDIRS) >= 3, KDIRS
+    for kdir, objs in rendered.items():
+        kinds = [o["kind"] for o in objs]
+        assert kinds.count("Deployment") == 6, (kdir, kinds)
+        assert kinds.count("Namespace") == 1 and kinds.count("ConfigMap") == 1, (kdir, kinds)
+
+
+@pytest.mark.parametrize("version", ["1.25.0", "latest"])
+def test_every_object_validates_strictly(rendered, version):
+    kv = pytest.importorskip("kubernetes_validate", reason="kubernetes-validate is a requirements.txt pin")
+    want = kv.latest_version() if version == "latest" else version
+    assert want.startswith("1.") and (version != "latest" or want >= "1.37")
+    errors = []
+    for kdir, objs in rendered.items():
+        for o in objs:
+            try:
+                kv.validate(o, want, strict=True)
+            except kv.ValidationError as e:
+                errors.append("%s %s/%s: %s" % (kdir, o["kind"], o["metadata"]["name"], e.message))
+    assert not errors, "\n".join(errors)
+
+
+def test_strict_validation_rejects_an_unknown_field(rendered):
+    kv = pytest.importorskip("kubernetes_validate")
+    deploy = dict(m.of_kind(rendered["k8s/base"], "Deployment")[0])
+    deploy["spec"] = dict(deploy["spec"], hostNetwerk=True)
+    with pytest.raises(kv.ValidationError):
+        kv.validate(deploy, "1.25.0", strict=True)
+
+
+def _walk(obj, path=""):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield path + "/" + k, k, v
+            yield from _walk(v, path + "/" + k)
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _walk(v, "%s/%d" % (path, i))
+
+
+def test_no_host_network_and_no_loopback_wiring(rendered):
+    for kdir, objs in rendered.items():
+        for o in objs:
+            for path, key, value in _walk(o):
+                assert key not in ("hostNetwork", "hostPID", "hostIPC", "hostPort"), (kdir, path)
+                if isinstance(value, str):
+                    assert not re.search(r"127\.0\.0\.1|localhost", value), (kdir, o["metadata"]["name"], path, value)
+
+
+def test_every_container_has_probes_limits_and_runs_unprivileged(rendered):
+    for kdir, objs in rendered.items():
+        for d in m.of_kind(objs, "Deployment"):
+            spec = m.pod_spec(d)
+            assert spec["securityContext"]["runAsNonRoot"] is True
+            c = m.main_container(d)
+            for probe in ("readinessProbe", "livenessProbe"):
+                assert c[probe]["exec"]["command"][0] == m.PROBE, (kdir, d["metadata"]["name"], probe)
+            for cont in spec["containers"] + spec.get("initContainers", []):
+                res = cont["resources"]
+                for kind in ("requests", "limits"):
+                    assert {"cpu", "memory"} <= set(res[kind]), (kdir, d["metadata"]["name"], cont["name"], kind)
+                assert cont["securityContext"]["allowPrivilegeEscalation"] is False
+
+
+def test_probes_name_the_node_their_pod_runs(rendered):
+    for d in m.of_kind(rendered["k8s/base"], "Deployment"):
+        c = m.main_container(d)
+        inv = m.pod_invocation(c)
+        if inv is None:  # the master
+            assert c["args"][0] == "roscore"
+            assert c["livenessProbe"]["exec"]["command"][1:] == ["master"]
+            continue
+        node = "/" + inv[2]
+        for probe in ("startupProbe", "readinessProbe", "livenessProbe"):
+            assert c[probe]["exec"]["command"][1:3] == ["node", node], (d["metadata"]["name"], probe)
+
+
+def test_ros_environment_points_at_the_master_service(rendered):
+    for kdir, objs in rendered.items():
+        services = m.by_name(objs, "Service")
+        deploys = m.by_name(objs, "Deployment")
+        for name, d in deploys.items():
+            env = {e["name"]: e for e in m.main_container(d)["env"]}
+            uri = re.match(r"^http://([a-z0-9-]+):(\d+)$", env["ROS_MASTER_URI"]["value"])
+            assert uri, env["ROS_MASTER_URI"]
+            svc = services[uri.group(1)]
+            assert svc["spec"]["clusterIP"] == "None"
+            assert int(uri.group(2)) in [p["port"] for p in svc["spec"]["ports"]] == [MASTER_PORT]
+            (master,) = m.pods_selected(objs, svc["spec"]["selector"])
+            assert m.main_container(master)["args"] == ["roscore", "-p", str(MASTER_PORT)]
+            assert env["ROS_IP"]["valueFrom"]["fieldRef"]["fieldPath"] == "status.podIP"
+            if d is not master:
+                (init,) = m.pod_spec(d)["initContainers"]
+                assert init["command"][:2] == [m.PROBE, "master"], name
+                assert {e["name"]: e.get("value") for e in init["env"]}["ROS_MASTER_URI"] == env["ROS_MASTER_URI"]["value"]
+
+
+def test_each_pod_has_its_own_headless_service(rendered):
+    for kdir, objs in rendered.items():
+        headless = [s for s in m.of_kind(objs, "Service") if s["spec"].get("clusterIP") == "None"]
+        selected = [m.pods_selected(objs, s["spec"]["selector"]) for s in headless]
+        assert all(len(p) == 1 for p in selected), kdir
+        assert sorted(p[0]["metadata"]["name"] for p in selected) == sorted(m.by_name(objs, "Deployment")), kdir
+
+
+def test_udp_service_reaches_the_tunnel_port(rendered):
+    for kdir, objs in rendered.items():
+        public = [s for s in m.of_kind(objs, "Service") if s["spec"].get("type") in ("NodePort", "LoadBalancer")]
+        assert len(public) == 1, kdir
+        (port,) = public[0]["spec"]["ports"]
+        assert port["protocol"] == "UDP" and port["port"] == 47000
+        (tunnel,) = m.pods_selected(objs, public[0]["spec"]["selector"])
+        inv = m.pod_invocation(m.main_container(tunnel))
+        assert inv[1:3] == ("paced5g_tunnel", "udp_tunnel") and "_role:=edge" in inv[3]
+        (cport,) = [p for p in m.main_container(tunnel)["ports"] if p["name"] == port["targetPort"]]
+        assert (cport["containerPort"], cport["protocol"]) == (47000, "UDP")
+        vols = {v["name"]: v for v in m.pod_spec(tunnel)["volumes"]}
+        assert any("secret" in v for v in vols.values()), "the tunnel key comes from a Secret"
+
+
+def test_network_policies_deny_by_default_and_admit_only_the_tunnel_port(rendered):
+    for kdir, objs in rendered.items():
+        pols = m.of_kind(objs, "NetworkPolicy")
+        deny = [p for p in pols if p["spec"]["podSelector"] == {} and "ingress" not in p["spec"] and "egress" not in p["spec"]]
+        assert deny and set(deny[0]["spec"]["policyTypes"]) == {"Ingress", "Egress"}, kdir
+        same_ns = [p for p in pols if p["spec"]["podSelector"] == {} and p["spec"].get("ingress") == [{"from": [{"podSelector": {}}]}]
+                   and p["spec"].get("egress") == [{"to": [{"podSelector": {}}]}]]
+        assert same_ns, kdir
+        dns = [r for p in pols for r in p["spec"].get("egress", []) if any(q.get("port") == 53 for q in r.get("ports", []))]
+        assert dns and {q["protocol"] for q in dns[0]["ports"]} == {"UDP", "TCP"}
+        tunnel = m.by_name(objs, "Deployment")["udp-tunnel"]
+        for p in pols:
+            for rule in p["spec"].get("ingress", []):
+                outside = [f for f in rule.get("from", []) if "ipBlock" in f or "namespaceSelector" in f]
+                if not outside:
+                    continue
+                assert rule["ports"] == [{"protocol": "UDP", "port": 47000}], (kdir, p["metadata"]["name"])
+                assert m.pods_selected(objs, p["spec"]["podSelector"]["matchLabels"]) == [tunnel]
+        for p in pols:
+            for rule in p["spec"].get("egress", []):
+                assert all("ipBlock" not in t for t in rule.get("to", [])), "no egress to the outside"
+
+
+def test_overlays_are_independent_stacks(rendered):
+    overlays = {k: v for k, v in rendered.items() if k.startswith("k8s/overlays/")}
+    namespaces, node_ports = set(), set()
+    for kdir, objs in overlays.items():
+        (ns,) = m.of_kind(objs, "Namespace")
+        name = ns["metadata"]["name"]
+        assert name != "paced5g" and name not in namespaces, kdir
+        namespaces.add(name)
+        assert all(o["metadata"]["namespace"] == name for o in objs if o["kind"] != "Namespace"), kdir
+        for s in m.of_kind(objs, "Service"):
+            node_ports.update(p["nodePort"] for p in s["spec"].get("ports", []) if "nodePort" in p)
+    assert len(node_ports) == len(overlays) >= 2
+
+
+# ---- the ConfigMap: the packages' own YAML files, the ones roslaunch loads ----
+
+def _source(name):
+    hits = glob.glob(os.path.join(m.ROOT, "src", "*", "config", name))
+    return hits[0] if len(hits) == 1 else None
+
+
+def test_config_copies_are_in_sync_with_the_packages():
+    res = subprocess.run([sys.executable, os.path.join(m.K8S, "sync_config.py"), "--check", "--allow-missing"],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True)
+    assert res.returncode == 0, res.stdout
+
+
+def test_configmap_holds_exactly_the_package_files(rendered):
+    for kdir, objs in rendered.items():
+        data = m.configmap_files(objs)
+        assert data, kdir
+        for name, text in data.items():
+            src = _source(name)
+            assert src, "%s: ConfigMap key %s is no package's config file" % (kdir, name)
+            with open(src) as f:
+                assert f.read() == text, (kdir, name)
+
+
+def _loaded_by_pods(objs):
+    res = {}
+    for d in m.of_kind(objs, "Deployment"):
+        inv = m.pod_invocation(m.main_container(d))
+        if inv:
+            mount = m.config_mount(d)
+            assert mount and all(p.startswith(mount) for p in inv[0]), d["metadata"]["name"]
+            res[inv[2]] = [p[len(mount):] for p in inv[0]]
+    return res
+
+
+@pytest.mark.parametrize("node", ["trajectory_generator", "state_estimator", "mpc", "optimizer", "udp_tunnel"])
+def test_each_pod_loads_its_own_parameters(rendered, node):
+    objs = rendered["k8s/base"]
+    files = _loaded_by_pods(objs)[node]
+    data = m.configmap_files(objs)
+    missing = [f for f in files if _source(f) is None]
+    if missing:
+        pytest.skip("contract config file(s) %s not in any package yet" % ", ".join(missing))
+    keys = set()
+    for f in files:
+        assert f in data, "%s is loaded by the %s pod but not in the ConfigMap" % (f, node)
+        keys |= set(yaml.safe_load(data[f]) or {})
+    assert node in keys, "no file the %s pod loads has its node key (%s)" % (node, sorted(keys))
+
+
+def _launch_loads(path):
+    """Basenames of the files a launch file loads with <rosparam command="load" file="$(find pkg)/config/F">."""
+    res = []
+    for el in ET.parse(path).getroot().iter("rosparam"):
+        f = el.get("file", "")
+        if el.get("command", "load") == "load" and "/config/" in f:
+            res.append(f.rsplit("/config/", 1)[1])
+    return res
+
+
+def test_pods_load_the_same_files_as_the_edge_launch():
+    edge = sorted(glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "edge.launch")))
+    if not edge:
+        pytest.skip("no edge.launch yet (the lead writes it): nothing to compare the pods with")
+    launch = set(_launch_loads(edge[0]))
+    pods = set(f for fs in _loaded_by_pods(m.render("k8s/base")).values() for f in fs)
+    assert pods == launch, "pods load %s, edge.launch loads %s" % (sorted(pods), sorted(launch))
+
+
+def test_launch_files_load_only_files_of_the_configmap_or_the_onboard_side():
+    data = m.configmap_files(m.render("k8s/base"))
+    launches = glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "*.launch")) + \
+        glob.glob(os.path.join(m.ROOT, "src", "paced5g_control", "test", "rostest", "*.test"))
+    loads = [(p, f) for p in launches for f in _launch_loads(p)]
+    assert loads, "no launch file loads a config file"
+    for path, f in loads:
+        if "paced5g_control" in path and _source(f):
+            assert f in data, "%s loads %s, which the edge ConfigMap lacks" % (path, f)
