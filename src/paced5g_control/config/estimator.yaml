@@ -5,7 +5,7 @@ state_estimator:
   compensation: true       # false: the paper's "without estimator" (latest odometry, tau = 0)
   predictor: rollout       # rollout (model integrated through the commands in flight) | paper | none
   paper_position_velocity: old  # paper predictor, eq. 11: old (the paper's) | new | mean
-  rollout_max_step: 0.01   # RK4 step of the rollout [s]
+  rollout_max_step: 0.02   # RK4 step of the rollout [s] (position error ~1e-8 m over 150 ms)
   obstacle_model: ballistic  # ballistic (exact free fall) | euler (the paper's eq. 15)
   obstacle_max_age: 0.5    # obstacle odometry older than this [s] counts as no obstacle
   max_tau: 0.5             # predictions are clamped to this horizon [s] (counted)

@@ -30,7 +30,7 @@ DEFAULTS = {
     "compensation": True,           # False: the paper's "without estimator" (tau = 0)
     "predictor": "rollout",         # rollout | paper | none
     "paper_position_velocity": "old",  # eq. 11 velocity of the paper predictor: old | new | mean
-    "rollout_max_step": 0.01,       # RK4 step of the rollout [s]
+    "rollout_max_step": 0.02,       # RK4 step of the rollout [s] (error ~1e-8 m at 0.15 s)
     "obstacle_model": "ballistic",  # ballistic (exact free fall) | euler (the paper's eq. 15)
     "obstacle_max_age": 0.5,        # obstacle odometry older than this [s] is treated as absent
     "max_tau": 0.5,                 # predictions never reach further than this [s] (clamped, counted)

@@ -83,7 +83,7 @@ class PaperPredictor:
     def predict(self, x_meas, tau, inputs=()):
         x, tau = _check_state(x_meas, tau)
         # Only the command being applied at the measurement, u(t - tau) in eqs. 10, 13, 14.
-        u = _check_inputs(inputs, self.params)[0][0]
+        u = _check_inputs(list(inputs)[:1], self.params)[0][0]
         if tau == 0.0:
             return x
         p = self.params
@@ -113,7 +113,7 @@ class RolloutPredictor:
 
     name = "rollout"
 
-    def __init__(self, params, max_step=0.01):
+    def __init__(self, params, max_step=0.02):
         if not max_step > 0.0:
             raise ValueError("max_step must be positive")
         self.params = params
