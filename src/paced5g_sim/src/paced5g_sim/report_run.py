@@ -223,6 +223,22 @@ class Run:
         return self._cache["ball"]
 
     # ---- metadata --------------------------------------------------------------------------
+    def number(self, key):
+        """run.yaml's ``key`` as a float; None if absent, or (with a warning) not a finite number."""
+        v = self.meta.get(key)
+        if v is None:
+            return None
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            x = float("nan")
+        if not np.isfinite(x):
+            msg = "run.yaml: %s = %r is not a number; ignored" % (key, v)
+            if msg not in self.warnings:
+                self.warnings.append(msg)
+            return None
+        return x
+
     @property
     def compensation(self):
         if "compensation" in self.meta:
@@ -275,7 +291,7 @@ class Run:
     @property
     def radii(self):
         """(r_s, r_d) [m]; None where unknown."""
-        r_s, r_d = self.meta.get("r_s"), self.meta.get("r_d")
+        r_s, r_d = self.number("r_s"), self.number("r_d")
         if r_s is None or r_d is None:
             cs, cd = _control_radii()
             r_s = cs if r_s is None else r_s
@@ -289,8 +305,8 @@ class Run:
         if ref is None or not len(ref["t"]):
             return None
         h = M.hold_end(ref["t"], ref["p"])
-        if h is None and self.meta.get("hold") is not None:
-            h = float(np.min(ref["t"])) + float(self.meta["hold"])
+        if h is None and self.number("hold") is not None:
+            h = float(np.min(ref["t"])) + self.number("hold")
         return h
 
     def t0(self):
@@ -308,8 +324,10 @@ class Run:
         end of the hold (or take-off, for a reference that never moves) plus ``settle``, to the
         end of the data. Either end may be None when nothing fixes it.
         """
-        settle = float(self.meta.get("settle", DEFAULT_SETTLE) if settle is None else settle)
-        start, end = self.meta.get("eval_start"), self.meta.get("eval_end")
+        if settle is None:
+            settle = self.number("settle")
+        settle = DEFAULT_SETTLE if settle is None else float(settle)
+        start, end = self.number("eval_start"), self.number("eval_end")
         ref, act = self.get("reference"), self.actual()
         if start is None:
             h = self.hold_end()
@@ -335,6 +353,8 @@ def load_run(path, name=None):
             base = os.path.basename(fname)
             role = "edge" if base == "edge.bag" else "onboard" if base == "onboard.bag" else None
             bags.append((role, fname))
+        for fname in sorted(glob.glob(os.path.join(path, "*.bag.active"))):
+            warnings.append("%s: the recording was not closed (run `rosbag reindex` on it, then rename it to .bag)" % fname)
         if not bags:
             warnings.append("no *.bag in %s" % path)
         meta_path, link_path = os.path.join(path, "run.yaml"), os.path.join(path, "link.json")

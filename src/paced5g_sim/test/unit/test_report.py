@@ -369,6 +369,10 @@ def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
         f.write(b"#ROSBAG V2.0\nthis is not a bag")
     with open(os.path.join(broken, "run.yaml"), "w") as f:
         f.write("[not, a, mapping]\n")
+    with open(os.path.join(broken, "onboard.bag.active"), "wb") as f:
+        f.write(b"#ROSBAG V2.0\n")
+    with open(os.path.join(bare, "run.yaml"), "w") as f:
+        f.write("eval_start: soon\nsettle: .nan\nr_d: 0.1\n")
     out = str(tmp_path / "rep")
     assert report.main([bare, broken, "--out", out]) == 0
     with open(os.path.join(out, "report.md")) as f:
@@ -376,6 +380,9 @@ def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
     assert "bare: tracking error: no /reference" in md
     assert "bare: actual position: no sim/ground_truth and no uav/odometry" in md
     assert "broken: cannot read" in md and "run.yaml" in md
+    assert "onboard.bag.active: the recording was not closed" in md
+    assert "bare: run.yaml: eval_start = 'soon' is not a number; ignored" in md
+    assert "bare: run.yaml: settle = nan is not a number; ignored" in md
     assert "| with estimator | paper (hardware) | 4.46 |" in md
     assert report_run.tracking_rms(bare) is None and report_run.obstacle_min_distance(bare) == (None, [])
     assert report_run.recovery_time(bare) == [] and report_run.solver_summary(bare) is None
