@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Benchmark: estimation error of the state predictors against a truth plant, and their cost.
 
 Scenario: the fast circle (1 m radius at 0.5 m/s, z = 0.8 m) flown for ``--duration`` seconds.
