@@ -94,7 +94,8 @@ class PaperPredictor:
         # U/m + G is the model's acceleration (eq. 1) plus its drag term.
         free_acc = dynamics(x, u, p)[3:6] + drag * vel
         # eqs. 8-10 corrected. The paper's eq. 10 writes the position p_hat(t) where the velocity
-        # is meant and puts tau outside the bracket; the implicit Euler step of eq. 1 is
+        # is meant and puts tau outside the bracket; the Euler step of eq. 1 with the drag taken
+        # at t + tau (implicit, as the paper's (I + A tau)^-1 intends) and U at the measurement is
         #   v(t+tau) = (I + A tau)^-1 (v(t) + (U/m + G) tau), A diagonal so elementwise.
         vel_new = (vel + free_acc * tau) / (1.0 + drag * tau)
         # eq. 11: p(t+tau) = p(t) + v tau; the paper's v is the measured (old) velocity.
