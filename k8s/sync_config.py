@@ -9,6 +9,7 @@ that lists them. Which files: exactly those that the base Deployments load, i.e.
 
   k8s/sync_config.py            refresh the copies (run after changing a package's config/)
   k8s/sync_config.py --check    exit 1 if the copies are stale (the deploy tests run this)
+  k8s/sync_config.py --rev HEAD take the sources as committed (not the working tree)
 
 A file that a pod loads but that no package has yet is reported and left out (exit 1 unless
 --allow-missing), so the ConfigMap never holds anything but the packages' own files.
@@ -16,6 +17,7 @@ A file that a pod loads but that no package has yet is reported and left out (ex
 import argparse
 import glob
 import os
+import subprocess
 import sys
 
 import yaml
@@ -65,16 +67,26 @@ def kustomization_text(names):
     return "\n".join(lines) + "\n"
 
 
-def planned(root=ROOT):
-    """(wanted {relative path in OUT: bytes}, missing names)."""
+def _read_source(path, rev, root):
+    if rev is None:
+        with open(path, "rb") as f:
+            return f.read()
+    rel = os.path.relpath(path, root)
+    res = subprocess.run(["git", "-C", root, "show", "%s:%s" % (rev, rel)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL)
+    return res.stdout if res.returncode == 0 else None
+
+
+def planned(root=ROOT, rev=None):
+    """(wanted {relative path in OUT: bytes}, missing names); sources from git `rev` if given."""
     wanted, missing = {}, []
     for name in loaded_param_files(os.path.join(root, "k8s", "base")):
         src = source_of(name, root)
-        if src is None:
+        data = None if src is None else _read_source(src, rev, root)
+        if data is None:
             missing.append(name)
             continue
-        with open(src, "rb") as f:
-            wanted[name] = f.read()
+        wanted[name] = data
     wanted["kustomization.yaml"] = kustomization_text(sorted(n for n in wanted)).encode()
     return wanted, missing
 
@@ -83,8 +95,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="change nothing; exit 1 if stale")
     ap.add_argument("--allow-missing", action="store_true", help="exit 0 although a loaded file has no source")
+    ap.add_argument("--rev", help="read the package files from this git revision")
     args = ap.parse_args(argv)
-    wanted, missing = planned()
+    wanted, missing = planned(rev=args.rev)
     present = {n for n in os.listdir(OUT)} if os.path.isdir(OUT) else set()
     stale = sorted(n for n in present if n not in wanted)
     changed = []

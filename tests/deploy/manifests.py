@@ -34,7 +34,7 @@ def kubectl():
 def render(kdir):
     """`kubectl kustomize DIR` as a list of objects (raises CalledProcessError on failure)."""
     out = subprocess.run([kubectl(), "kustomize", os.path.join(ROOT, kdir)], check=True,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, timeout=120).stdout
+                         capture_output=True, timeout=120).stdout
     return [d for d in yaml.safe_load_all(out) if d]
 
 
@@ -176,7 +176,10 @@ def to_workspace(image_path, stage="edge"):
     return None
 
 
-def dockerignore_includes(rel, ignore=os.path.join(ROOT, "docker", "Dockerfile.dockerignore")):
+DOCKERIGNORE = os.path.join(ROOT, "docker", "Dockerfile.dockerignore")
+
+
+def dockerignore_includes(rel, ignore=DOCKERIGNORE):
     """Whether the build context keeps `rel` under these .dockerignore rules (last match wins)."""
     keep = True
     with open(ignore) as f:

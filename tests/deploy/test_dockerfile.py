@@ -5,9 +5,8 @@ import re
 import shutil
 import subprocess
 
-import pytest
-
 import manifests as m
+import pytest
 
 # Programs the pods run that come from ROS itself, with the rosdep key that brings them.
 FROM_ROS = {"roscore": "roslaunch"}
@@ -40,7 +39,7 @@ def test_stages_and_bases():
 
 def test_every_copy_source_exists_in_the_build_context():
     stages = []
-    for stage, srcs, dest, frm in m.copies():
+    for stage, srcs, _dest, frm in m.copies():
         if frm is not None:
             assert frm in stages, "COPY --from=%s before that stage" % frm
             continue
@@ -142,7 +141,7 @@ def test_solver_cache_step_names_an_existing_module():
 def test_rosdep_resolves_every_key_on_debian12():
     for mode in ("build", "exec"):
         res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "install_deps.sh"), "--simulate", mode, "src"],
-                             cwd=m.ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True,
+                             cwd=m.ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              timeout=120)
         assert res.returncode == 0, res.stdout
         pkgs = set(re.findall(r"apt-get install -y (\S+)", res.stdout))
@@ -151,7 +150,7 @@ def test_rosdep_resolves_every_key_on_debian12():
         if mode == "build":
             assert {"catkin", "ros-message-generation"} <= pkgs
         policy = subprocess.run(["apt-cache", "policy"] + sorted(pkgs), stdout=subprocess.PIPE,
-                                universal_newlines=True, timeout=120).stdout
+                                text=True, timeout=120).stdout
         candidates = dict(re.findall(r"^(\S+):\n\s+Installed: .*\n\s+Candidate: (\S+)", policy, re.M))
         unknown = [p for p in sorted(pkgs) if candidates.get(p, "(none)") == "(none)"]
         assert not unknown, "no such Debian 12 package: %s" % unknown
@@ -164,7 +163,7 @@ def test_install_space_holds_what_the_edge_pods_run(tmp_path):
     env = dict(os.environ, PACED5G_WS=m.ROOT, PACED5G_BUILD_DIR=str(tmp_path / "build"),
                PACED5G_PREFIX=str(tmp_path / "install"), PACED5G_PYTHON=shutil.which("python3"))
     res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "catkin_install.sh"), pkgs], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True, timeout=300)
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-3000:]
     inst = tmp_path / "install"
     for pkg in pkgs.split(";"):

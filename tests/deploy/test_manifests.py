@@ -6,10 +6,9 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
+import manifests as m
 import pytest
 import yaml
-
-import manifests as m
 
 pytestmark = pytest.mark.skipif(m.kubectl() is None, reason="kubectl is not installed (it renders the kustomizations)")
 
@@ -101,7 +100,7 @@ def test_probes_name_the_node_their_pod_runs(rendered):
 
 
 def test_ros_environment_points_at_the_master_service(rendered):
-    for kdir, objs in rendered.items():
+    for objs in rendered.values():
         services = m.by_name(objs, "Service")
         deploys = m.by_name(objs, "Deployment")
         for name, d in deploys.items():
@@ -189,7 +188,7 @@ def _source(name):
 
 def test_config_copies_are_in_sync_with_the_packages():
     res = subprocess.run([sys.executable, os.path.join(m.K8S, "sync_config.py"), "--check", "--allow-missing"],
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert res.returncode == 0, res.stdout
 
 
