@@ -63,6 +63,23 @@ def recv_stamped(sock):
     return data, addr, None
 
 
+def set_realtime(priority):
+    """SCHED_FIFO at ``priority`` for this process; returns True if granted.
+
+    A user-space netem must wake up on time even when other processes keep the CPUs busy; a
+    real-time class does that. The loop blocks in select() between departures and spins at
+    most ``spin`` before each, so it cannot starve the machine (and the kernel's RT throttling
+    would stop it doing so anyway).
+    """
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return True
+    except (OSError, ValueError):
+        return False
+
+
 def write_json_atomic(path, data):
     tmp = "%s.tmp.%d" % (path, os.getpid())
     with open(tmp, "w") as f:
@@ -89,6 +106,7 @@ class LinkRelay:
         self._n = 0
         self.t0 = None
         self.recv_errors = 0
+        self.realtime = False
 
     @property
     def listen_address(self):
@@ -167,7 +185,7 @@ class LinkRelay:
     def stats(self, profile_name="", seed=None):
         now = self.clock()
         return {"profile": profile_name, "seed": seed, "elapsed": (now - self.t0) if self.t0 else 0.0,
-                "kernel_timestamps": self.kernel_ts, "recv_errors": self.recv_errors,
+                "kernel_timestamps": self.kernel_ts, "realtime": self.realtime, "recv_errors": self.recv_errors,
                 "peer": "%s:%d" % self.peer if self.peer else "",
                 "up": self.up.stats.as_dict(), "down": self.down.stats.as_dict()}
 
@@ -198,6 +216,9 @@ def build_parser():
     ap.add_argument("--stats-period", type=float, default=1.0, help="seconds between stats-file updates")
     ap.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: until signalled)")
     ap.add_argument("--spin", type=float, default=0.0003, help="busy-wait this long before a departure [s]")
+    ap.add_argument("--rt-priority", type=int, default=10,
+                    help="ask for SCHED_FIFO at this priority so delivery does not wait for a busy CPU "
+                         "(0: normal scheduling; silently normal where not permitted)")
     ap.add_argument("--ros-stats", action="store_true",
                     help="also publish paced5g_msgs/LinkStats on link/stats (needs ROS_MASTER_URI)")
     ap.add_argument("--quiet", action="store_true", help="no summary at exit")
@@ -218,6 +239,7 @@ def main(argv=None, on_stats=None):
     except OSError as e:
         print("link_emulator: cannot bind %s:%d: %s" % (args.listen + (e,)), file=sys.stderr)
         return 2
+    relay.realtime = set_realtime(args.rt_priority) if threading.current_thread() is threading.main_thread() else False
     stop = []
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -241,9 +263,10 @@ def main(argv=None, on_stats=None):
             return True
         return False
 
-    print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s" % (
+    print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s%s" % (
         prof["name"], args.listen[0], relay.listen_address[1], args.edge[0], args.edge[1], args.seed,
-        "" if relay.kernel_ts else " (no kernel timestamps)"), flush=True)
+        "" if relay.kernel_ts else " (no kernel timestamps)", "" if relay.realtime else " (normal scheduling)"),
+        flush=True)
     try:
         relay.run(lambda: bool(stop) or (end is not None and time.monotonic() >= end), on_idle)
     finally:

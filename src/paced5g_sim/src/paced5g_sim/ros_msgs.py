@@ -5,7 +5,6 @@ twist.linear = world-frame velocity, an inactive obstacle has pose.covariance[0]
 Messages are filled in place so a node can reuse one object per topic (rospy serialises on
 publish, so reuse is safe and saves allocations at 100-500 Hz).
 """
-from geometry_msgs.msg import Point, Quaternion, Vector3
 from nav_msgs.msg import Odometry
 
 from paced5g_msgs.msg import LinkStats, SimGroundTruth
@@ -22,11 +21,11 @@ def fill_odometry(msg, stamp, sample, position_var, orientation_var):
     """sample = (active, position, quaternion (w, x, y, z), velocity)."""
     active, p, q, v = sample
     msg.header.stamp = stamp
-    pose, lin = msg.pose.pose, msg.twist.twist.linear
-    pose.position.x, pose.position.y, pose.position.z = p
+    pose = msg.pose.pose
+    _xyz(pose.position, p)
     o = pose.orientation
     o.w, o.x, o.y, o.z = q
-    lin.x, lin.y, lin.z = v
+    _xyz(msg.twist.twist.linear, v)
     cov = [0.0] * 36
     if active:
         cov[0] = cov[7] = cov[14] = position_var
@@ -39,22 +38,27 @@ def fill_odometry(msg, stamp, sample, position_var, orientation_var):
 
 def fill_ground_truth(msg, stamp, gt):
     msg.header.stamp = stamp
-    msg.header.frame_id = "world"
-    msg.position = Point(*gt["position"])
-    msg.velocity = Vector3(*gt["velocity"])
-    w, x, y, z = gt["orientation"]
-    msg.orientation = Quaternion(x, y, z, w)
+    _xyz(msg.position, gt["position"])
+    _xyz(msg.velocity, gt["velocity"])
+    o = msg.orientation
+    o.w, o.x, o.y, o.z = gt["orientation"]
     msg.roll, msg.pitch, msg.yaw = gt["roll"], gt["pitch"], gt["yaw"]
     msg.motor_thrust = list(gt["motor_thrust"])
     msg.motors_locked = bool(gt["motors_locked"])
     msg.obstacle_active = bool(gt["obstacle_active"])
-    msg.obstacle_position = Point(*gt["obstacle_position"])
-    msg.obstacle_velocity = Vector3(*gt["obstacle_velocity"])
+    _xyz(msg.obstacle_position, gt["obstacle_position"])
+    _xyz(msg.obstacle_velocity, gt["obstacle_velocity"])
     return msg
 
 
+def _xyz(m, v):
+    m.x, m.y, m.z = v
+
+
 def new_ground_truth():
-    return SimGroundTruth()
+    msg = SimGroundTruth()
+    msg.header.frame_id = "world"
+    return msg
 
 
 def link_stats_msg(stamp, direction, profile, s):
