@@ -8,6 +8,8 @@ catkin_package()
 # Nodes: thin rospy shells over src/paced5g_control. Keep this list in step with nodes/.
 catkin_install_python(
   PROGRAMS
+  nodes/mpc
+  nodes/optimizer
   nodes/state_estimator
   nodes/trajectory_generator
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}

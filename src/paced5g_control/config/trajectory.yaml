@@ -2,9 +2,16 @@
 trajectory_generator:
   rate: 30.0          # publish rate [Hz]
   dt: 0.0333333333    # reference sample time Ts [s] (= MPC Ts)
-  horizon: 60         # N: points published = N + 1
-  shape: fast_circle  # circle (paper: w = 0.05 rad/s), fast_circle, hover
-  radius: 1.0         # [m]
-  speed: 0.5          # fast_circle tangential speed [m/s]
+  horizon: 60         # N: points published = N + 1 + extra_points
+  extra_points: 15    # beyond the horizon, so the MPC can align a delayed state without extrapolating
+  shape: fast_circle  # circle (paper: w = 0.05 rad/s), fast_circle, hover, figure_eight, waypoints
+  hold: 0.0           # hold the first point this long before the shape starts (take-off) [s]
+  radius: 1.0         # [m] (figure_eight: half the width of the eight)
+  speed: 0.5          # fast_circle tangential speed; figure_eight: r w (its speed is 0.66x..1.41x this) [m/s]
   center: [0.0, 0.0]  # [m]
   z: 0.8              # [m]
+  position: [0.0, 1.0, 0.8]  # hover point [m]
+  # waypoints: rows [t s, x m, y m, z m], or file: a CSV with rows t,x,y,z (header allowed)
+  waypoints: [[0.0, 0.0, 1.0, 0.8], [4.0, 1.0, 0.0, 0.8], [8.0, 0.0, -1.0, 0.8], [12.0, -1.0, 0.0, 0.8], [16.0, 0.0, 1.0, 0.8]]
+  file: ""
+  loop: false         # waypoints: repeat from the first one after the last

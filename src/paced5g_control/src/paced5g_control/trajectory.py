@@ -2,7 +2,12 @@
 
 A shape maps time since mission start t [s] to (position, velocity, acceleration) in the world
 frame (ENU, metres). The trajectory generator samples it over the MPC horizon.
+
+Shapes (``make_shape``): ``circle`` (the paper's), ``fast_circle`` (1 m at 0.5 m/s, the
+demanding case), ``hover``, ``figure_eight``, ``waypoints`` (a list in the config or a CSV
+file). ``hold`` > 0 holds the shape's first point for that many seconds first (take-off).
 """
+import csv
 import math
 
 import numpy as np
@@ -30,6 +35,27 @@ class Circle:
         return p, v, a
 
 
+class FigureEight:
+    """Lemniscate of Gerono: x = cx + r sin(w t), y = cy + (r/2) sin(2 w t), z = z0.
+
+    Each lobe is r wide; the speed r w (cos^2(w t) + cos^2(2 w t))^(1/2) lies in
+    [sqrt(7)/4 r w, sqrt(2) r w] (fastest at the crossing).
+    """
+
+    def __init__(self, radius=1.0, omega=0.5, center=(0.0, 0.0), z=0.8):
+        self.r, self.w = float(radius), float(omega)
+        self.cx, self.cy, self.z = float(center[0]), float(center[1]), float(z)
+
+    def __call__(self, t):
+        r, w = self.r, self.w
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        p = np.array([self.cx + r * s1, self.cy + 0.5 * r * s2, self.z])
+        v = np.array([r * w * c1, r * w * c2, 0.0])
+        a = np.array([-r * w * w * s1, -2.0 * r * w * w * s2, 0.0])
+        return p, v, a
+
+
 class Hover:
     """A fixed point."""
 
@@ -40,6 +66,72 @@ class Hover:
         return self.p.copy(), np.zeros(3), np.zeros(3)
 
 
+class Waypoints:
+    """Timed waypoints (t, x, y, z), joined by cubic Hermite segments (C1: continuous velocity).
+
+    Knot velocities are finite differences of the neighbours (zero at the first and last
+    point), so the path passes every waypoint at its time; before the first time the first
+    point is held, after the last the last one (``loop``: the sequence repeats instead, the
+    last point should then equal the first).
+    """
+
+    def __init__(self, points, loop=False):
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 4 or pts.shape[0] < 2:
+            raise ValueError("waypoints need at least two rows of (t, x, y, z), got shape %r" % (pts.shape,))
+        if not np.all(np.isfinite(pts)) or np.any(np.diff(pts[:, 0]) <= 0):
+            raise ValueError("waypoint times must be finite and strictly increasing")
+        self.t, self.p = pts[:, 0] - pts[0, 0], pts[:, 1:4]
+        self.loop = bool(loop)
+        v = np.zeros_like(self.p)
+        v[1:-1] = (self.p[2:] - self.p[:-2]) / (self.t[2:] - self.t[:-2])[:, None]
+        self.v = v
+
+    def __call__(self, t):
+        T = self.t[-1]
+        if self.loop:
+            t = t % T
+        if t <= 0.0:
+            return self.p[0].copy(), np.zeros(3), np.zeros(3)
+        if t >= T:
+            return self.p[-1].copy(), np.zeros(3), np.zeros(3)
+        i = int(np.searchsorted(self.t, t, side="right")) - 1
+        h = self.t[i + 1] - self.t[i]
+        s = (t - self.t[i]) / h
+        p0, p1, m0, m1 = self.p[i], self.p[i + 1], self.v[i] * h, self.v[i + 1] * h
+        pos = (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * m1
+        vel = ((6 * s**2 - 6 * s) * p0 + (3 * s**2 - 4 * s + 1) * m0 + (-6 * s**2 + 6 * s) * p1 + (3 * s**2 - 2 * s) * m1) / h
+        acc = ((12 * s - 6) * p0 + (6 * s - 4) * m0 + (-12 * s + 6) * p1 + (6 * s - 2) * m1) / (h * h)
+        return pos, vel, acc
+
+
+class Hold:
+    """``shape``'s first point (at rest) for ``hold`` seconds, then the shape from its start."""
+
+    def __init__(self, shape, hold):
+        self.shape, self.hold = shape, float(hold)
+
+    def __call__(self, t):
+        if t < self.hold:
+            return self.shape(0.0)[0], np.zeros(3), np.zeros(3)
+        return self.shape(t - self.hold)
+
+
+def load_waypoints_csv(path):
+    """Rows ``t, x, y, z`` [s, m]; a header line and lines starting with '#' are skipped."""
+    rows = []
+    with open(path, newline="") as f:
+        for row in csv.reader(f):
+            if not row or row[0].strip().startswith("#"):
+                continue
+            try:
+                rows.append([float(v) for v in row[:4]])
+            except ValueError:
+                if rows:   # only the first line may be a header
+                    raise ValueError("%s: not a number in row %r" % (path, row)) from None
+    return rows
+
+
 def make_shape(cfg):
     """Build a shape from a config dict ``{"shape": name, ...}`` (see config/trajectory.yaml)."""
     name = cfg.get("shape", "circle")
@@ -47,12 +139,24 @@ def make_shape(cfg):
     center = tuple(cfg.get("center", (0.0, 0.0)))
     radius = float(cfg.get("radius", 1.0))
     if name == "circle":
-        return Circle(radius, 30.0 / 600.0, center, z)
-    if name == "fast_circle":
-        return Circle(radius, float(cfg.get("speed", 0.5)) / radius, center, z)
-    if name == "hover":
-        return Hover(cfg.get("position", (center[0], center[1] + radius, z)))
-    raise ValueError("unknown trajectory shape %r" % (name,))
+        shape = Circle(radius, 30.0 / 600.0, center, z)
+    elif name == "fast_circle":
+        shape = Circle(radius, float(cfg.get("speed", 0.5)) / radius, center, z)
+    elif name == "figure_eight":
+        shape = FigureEight(radius, float(cfg.get("speed", 0.5)) / radius, center, z)
+    elif name == "hover":
+        shape = Hover(cfg.get("position", (center[0], center[1] + radius, z)))
+    elif name == "waypoints":
+        pts = cfg.get("waypoints") or []
+        if cfg.get("file"):
+            pts = load_waypoints_csv(cfg["file"])
+        shape = Waypoints(pts, bool(cfg.get("loop", False)))
+    else:
+        raise ValueError("unknown trajectory shape %r" % (name,))
+    hold = float(cfg.get("hold", 0.0))
+    if not (math.isfinite(hold) and hold >= 0.0):
+        raise ValueError("hold must be a finite number of seconds >= 0, got %r" % (hold,))
+    return Hold(shape, hold) if hold > 0.0 else shape
 
 
 def sample_horizon(shape, t0, dt, n):

@@ -1,0 +1,13 @@
+# MPC pod (paper Sec. III): at `rate` takes a stamp, aligns the reference with the predicted
+# state, calls optimizer/solve, publishes cmd_stamped and mpc/diagnostics. See mpc_core.py.
+mpc:
+  rate: 30.0              # [Hz]; must match nmpc.Ts (optimizer.yaml)
+  time_budget: 0.025      # optimizer call timeout [s]: later, the fallback command is sent
+  state_max_age: 0.25     # no new prediction for this long: the state is stale -> fallback [s]
+  reference_max_age: 1.0  # older reference: counted as stale, its end is held [s]
+  obstacle_max_age: 0.25  # older obstacle prediction: treated as no obstacle [s]
+  uplink_delay: -1.0      # d_up for the alignment [s]; < 0: measured when the clocks agree (auto)
+  max_clock_offset: 0.5   # auto d_up is trusted up to this [s]
+  max_extrapolation: 0.5  # reference extrapolated this far beyond its ends [s]
+  service: optimizer/solve
+  service_wait: 60.0      # wait for the optimizer at start-up [s] (first compile: ~1 min)

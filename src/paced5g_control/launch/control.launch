@@ -1,0 +1,29 @@
+<launch>
+  <!-- The four control pods of the edge graph (paper Sec. III): trajectory_generator,
+       state_estimator, optimizer, mpc. Parameters come from config/*.yaml, keyed by node name
+       and loaded at the launch root; the args below override single values when not empty. -->
+  <arg name="predictor" default=""/>     <!-- rollout | paper | none (state_estimator/predictor) -->
+  <arg name="compensation" default=""/>  <!-- true | false: false is the paper's "without estimator" -->
+  <arg name="solver" default=""/>        <!-- rti_hpipm | ipopt | panoc (optimizer/solver) -->
+  <arg name="shape" default=""/>         <!-- trajectory_generator/shape -->
+  <arg name="hold" default=""/>          <!-- trajectory_generator/hold [s] -->
+  <arg name="cache_dir" default=""/>     <!-- optimizer/cache_dir -->
+
+  <rosparam command="load" file="$(find paced5g_control)/config/model.yaml"/>
+  <rosparam command="load" file="$(find paced5g_control)/config/estimator.yaml"/>
+  <rosparam command="load" file="$(find paced5g_control)/config/optimizer.yaml"/>
+  <rosparam command="load" file="$(find paced5g_control)/config/mpc.yaml"/>
+  <rosparam command="load" file="$(find paced5g_control)/config/trajectory.yaml"/>
+
+  <param if="$(eval predictor != '')" name="state_estimator/predictor" value="$(arg predictor)"/>
+  <param if="$(eval compensation != '')" name="state_estimator/compensation" value="$(arg compensation)"/>
+  <param if="$(eval solver != '')" name="optimizer/solver" value="$(arg solver)"/>
+  <param if="$(eval shape != '')" name="trajectory_generator/shape" value="$(arg shape)"/>
+  <param if="$(eval hold != '')" name="trajectory_generator/hold" value="$(arg hold)"/>
+  <param if="$(eval cache_dir != '')" name="optimizer/cache_dir" value="$(arg cache_dir)"/>
+
+  <node pkg="paced5g_control" type="trajectory_generator" name="trajectory_generator" output="log"/>
+  <node pkg="paced5g_control" type="state_estimator" name="state_estimator" output="log"/>
+  <node pkg="paced5g_control" type="optimizer" name="optimizer" output="screen"/>
+  <node pkg="paced5g_control" type="mpc" name="mpc" output="log"/>
+</launch>

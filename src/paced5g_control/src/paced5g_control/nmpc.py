@@ -1,0 +1,402 @@
+"""The paper's NMPC (eqs. 14-19) as a CasADi NLP, solver-independent (ROS-free).
+
+State x = [p (3), v (3), phi, theta] and input u = [F, phi_d, theta_d] as in model.py. Cost
+(eq. 17), for j = 0..N on states and j = 0..N-1 on inputs:
+
+    J = sum_j (x^d_j - x_j)' Q_x (x^d_j - x_j)                 state error
+      + sum_j (u_j - u_{j-1})' Q_du (u_j - u_{j-1})            input rate, u_{-1} = last applied
+      + sum_j (u_j - u^r_j)' Q_u (u_j - u^r_j)                 input around hover
+      + sum_j (w_1 s_j + w_2 s_j^2)                            obstacle slack (ours, see below)
+
+The paper writes the last term as (u + G): what it means is the deviation of the input from
+hover, u^r = [m g, 0, 0] (``input_reference: hover``); ``feedforward`` uses the input that
+produces the reference acceleration instead. The paper's sum runs the inputs to j = N as well;
+u_N acts after the horizon, so it is left out.
+
+Constraints, j over the whole horizon:
+- input bounds u_min <= u_j <= u_max (eqs. 15/19: the paper prints them reversed,
+  u_max <= u <= u_min; the meaning, inputs inside their bounds, is what is implemented);
+- rate bounds |phi_d,j - phi_d,j-1| <= dphi_max and the same for theta (eqs. 16-18), per step,
+  with phi_d,-1 the last applied command;
+- the obstacle sphere h_j = (r_s + r_d)^2 - |p^o_j - p_j|^2 <= 0 for j = 1..N along the
+  obstacle's predicted path (eq. 19 prints h > 0; the meaning, stay outside, is implemented).
+  It is softened: h_j <= s_j, s_j >= 0 with an exact L1 penalty w_1 (plus a small quadratic
+  w_2 for conditioning), so an obstacle that appears inside the sphere never makes the problem
+  infeasible; the penetration that remains is reported.
+
+Transcription: multiple shooting with explicit RK4 over each Ts (``integrator: rk4``, default;
+the paper's forward Euler is ``euler``). RK4 because with Ts = 33 ms and the 0.2 s attitude
+time constant Euler's one-step error in the attitude is ~1 % and accumulates over a 2 s horizon,
+while RK4 costs only 4 model evaluations per stage in generated code. The state is augmented
+with the previous input, z = [x, u_{j-1}], so that the rate bounds and Q_du are stage-local
+(what structure-exploiting QP solvers such as HPIPM need). Stage k of the decision vector is
+[z_k (11), u_k (3), s_k (1)]; the obstacle constraint of stage k is on the state its input
+produces, h(F(z_k, u_k)), i.e. on x_{k+1}. ``single_shooting`` keeps only the inputs and
+slacks as variables (for PANOC, which handles box constraints by projection and everything else
+by an augmented Lagrangian).
+"""
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from paced5g_control.model import NU, NX, dynamics, rk4_step
+
+NZ = NX + NU      # augmented state z = [x, u_prev]
+NV = NU + 1       # stage variables besides z: u and the obstacle slack s
+NG_STAGE = 3      # stage constraints: obstacle, roll rate, pitch rate
+FAR_AWAY = 1.0e3  # [m] where an absent obstacle is put (its constraint is switched off as well)
+
+# Crazyflie 2.x thrust range through the shared cmd_vel convention (Förster's map).
+try:
+    from paced5g_tunnel.crazyflie_cmd import PWM_MAX_DRIVER, pwm_to_thrust
+except ImportError:  # pragma: no cover - paced5g_tunnel is part of the workspace
+    PWM_MAX_DRIVER, pwm_to_thrust = None, None
+
+
+def _vec(values, n, name):
+    a = np.array(values, dtype=float).reshape(-1)
+    if a.size == 1:
+        a = np.full(n, float(a[0]))
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError("%s must be %d finite non-negative numbers, got %r" % (name, n, values))
+    return tuple(float(v) for v in a)
+
+
+@dataclass
+class NmpcConfig:
+    """Horizon, weights and bounds of the NMPC (SI units; angles in rad)."""
+
+    horizon: int = 60                      # N
+    Ts: float = 1.0 / 30.0                 # sample time [s]
+    integrator: str = "rk4"                # "rk4" or "euler" (the paper's)
+    integrator_steps: int = 1              # integrator steps per Ts
+    transcription: str = "multiple_shooting"  # or "single_shooting"
+    Q_x: tuple = (40.0, 40.0, 60.0, 4.0, 4.0, 4.0, 0.0, 0.0)   # on [p, v, phi, theta] error
+    Q_du: tuple = (20.0, 8.0, 8.0)         # on [F N, phi_d rad, theta_d rad] per step
+    Q_u: tuple = (10.0, 1.0, 1.0)          # on u - u^r
+    input_reference: str = "hover"         # "hover" (the paper) or "feedforward"
+    thrust_min: float = 0.05               # F bounds [N]
+    thrust_max: float = 0.557              # 4 x Förster at PWM 60000
+    angle_max: float = math.radians(25.0)  # |phi_d|, |theta_d| [rad]
+    dphi_max: float = 0.1                  # |phi_d,j - phi_d,j-1| [rad per step] (eq. 17)
+    dtheta_max: float = 0.1                # (eq. 18)
+    r_s: float = 0.2                       # safety radius [m]
+    r_d: float = 0.1                       # obstacle (collision sphere) radius [m]
+    slack_l1: float = 2.0e3                # exact penalty on the sphere violation [1/m^2]
+    slack_l2: float = 1.0e3                # its quadratic part [1/m^4]
+    obstacle_gravity: float = 9.81         # the obstacle falls freely [m/s^2]
+
+    TRANSCRIPTIONS = ("multiple_shooting", "single_shooting")
+
+    @classmethod
+    def from_dict(cls, d):
+        """From the ``nmpc`` mapping of config/optimizer.yaml; unknown keys are an error.
+
+        ``thrust_min_pwm`` / ``thrust_max_pwm`` (16-bit motor command) are converted to newtons
+        with paced5g_tunnel.crazyflie_cmd, the project's one thrust map.
+        """
+        d = dict(d or {})
+        for key, attr in (("thrust_min_pwm", "thrust_min"), ("thrust_max_pwm", "thrust_max")):
+            if key in d:
+                if pwm_to_thrust is None:
+                    raise ValueError("%s needs paced5g_tunnel.crazyflie_cmd" % key)
+                d[attr] = pwm_to_thrust(float(d.pop(key)))
+        fields = set(cls.__dataclass_fields__)
+        unknown = sorted(set(d) - fields)
+        if unknown:
+            raise ValueError("unknown nmpc parameters: %s" % ", ".join(unknown))
+        cfg = cls(**d)
+        cfg.validate()
+        return cfg
+
+    def validate(self):
+        self.horizon = int(self.horizon)
+        self.integrator_steps = int(self.integrator_steps)
+        if self.horizon < 1 or self.integrator_steps < 1 or not self.Ts > 0:
+            raise ValueError("nmpc: horizon, integrator_steps and Ts must be positive")
+        if self.integrator not in ("rk4", "euler"):
+            raise ValueError("nmpc.integrator must be rk4 or euler, got %r" % (self.integrator,))
+        if self.transcription not in self.TRANSCRIPTIONS:
+            raise ValueError("nmpc.transcription must be one of %s" % (self.TRANSCRIPTIONS,))
+        if self.input_reference not in ("hover", "feedforward"):
+            raise ValueError("nmpc.input_reference must be hover or feedforward")
+        self.Q_x = _vec(self.Q_x, NX, "Q_x")
+        self.Q_du = _vec(self.Q_du, NU, "Q_du")
+        self.Q_u = _vec(self.Q_u, NU, "Q_u")
+        scalars = ("Ts", "thrust_min", "thrust_max", "angle_max", "dphi_max", "dtheta_max", "r_s", "r_d",
+                   "slack_l1", "slack_l2", "obstacle_gravity")
+        for k in scalars:
+            v = float(getattr(self, k))
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError("nmpc.%s must be finite and >= 0, got %r" % (k, v))
+            setattr(self, k, v)
+        if not self.thrust_min < self.thrust_max:
+            raise ValueError("nmpc: thrust_min must be below thrust_max")
+        if self.slack_l1 <= 0 and self.slack_l2 <= 0:
+            raise ValueError("nmpc: the obstacle slack needs a positive weight")
+
+    def to_dict(self):
+        return asdict(self)
+
+    @property
+    def u_min(self):
+        return np.array([self.thrust_min, -self.angle_max, -self.angle_max])
+
+    @property
+    def u_max(self):
+        return np.array([self.thrust_max, self.angle_max, self.angle_max])
+
+    @property
+    def du_max(self):
+        """Per-step bound on [F, phi_d, theta_d]: thrust is not rate-bounded in the paper."""
+        return np.array([np.inf, self.dphi_max, self.dtheta_max])
+
+
+# --------------------------------------------------------------------------------------------
+# numeric helpers shared by the solver wrapper, the MPC node and the tests
+
+
+def clip_command(u, u_prev, cfg):
+    """Project u into the input bounds and the rate bounds around u_prev (both always finite)."""
+    u = np.minimum(np.maximum(np.asarray(u, dtype=float), cfg.u_min), cfg.u_max)
+    if u_prev is not None:
+        du = cfg.du_max
+        u = np.minimum(np.maximum(u, u_prev - du), u_prev + du)
+        u = np.minimum(np.maximum(u, cfg.u_min), cfg.u_max)
+    return u
+
+
+def obstacle_path(p_o, v_o, cfg):
+    """Positions of the obstacle at t_j = j Ts, j = 0..N: exact free fall from (p_o, v_o).
+
+    The paper evolves the obstacle with explicit Euler steps over the horizon; Euler's
+    position lags the exact parabola by g Ts t / 2 (0.33 m after 2 s at Ts = 1/30), so the
+    closed form of the same model (gravity the only force) is used.
+    """
+    t = np.arange(cfg.horizon + 1) * cfg.Ts
+    g = np.array([0.0, 0.0, -cfg.obstacle_gravity])
+    return np.asarray(p_o, float)[None, :] + t[:, None] * np.asarray(v_o, float)[None, :] + 0.5 * t[:, None] ** 2 * g
+
+
+def reference_states(pos, vel, acc, model, cfg):
+    """Reference states x^d (N+1, 8) and inputs u^r (N, 3) from sampled p, v, a (N+1, 3).
+
+    ``hover``: zero attitude and hover input (the paper). ``feedforward``: the thrust direction
+    and magnitude that realise the reference acceleration through eq. 1 (inverted for yaw 0).
+    """
+    pos, vel, acc = (np.asarray(a, dtype=float).reshape(-1, 3) for a in (pos, vel, acc))
+    n = pos.shape[0]
+    x_ref = np.zeros((n, NX))
+    x_ref[:, 0:3], x_ref[:, 3:6] = pos, vel
+    u_ref = np.tile(model.hover_input(), (n, 1))
+    if cfg.input_reference == "feedforward":
+        f = acc + np.asarray(model.drag)[None, :] * vel
+        f[:, 2] += model.gravity
+        f[:, 2] = np.maximum(f[:, 2], 0.1 * model.gravity)    # never ask for negative lift
+        norm = np.linalg.norm(f, axis=1)
+        phi = np.arcsin(np.clip(-f[:, 1] / norm, -1, 1))
+        theta = np.arctan2(f[:, 0], f[:, 2])
+        x_ref[:, 6], x_ref[:, 7] = phi, theta
+        u_ref = np.stack([model.mass * norm, phi / model.k_phi, theta / model.k_theta], axis=1)
+        u_ref = np.minimum(np.maximum(u_ref, cfg.u_min), cfg.u_max)
+    return x_ref, u_ref[: n - 1]
+
+
+# --------------------------------------------------------------------------------------------
+# the symbolic problem
+
+
+class NmpcProblem:
+    """The NLP of eqs. 17-19 for one configuration, with packing helpers.
+
+    Parameters p (one vector): x0 (8), u_prev (3), x^d (N+1 x 8), u^r (N x 3), obstacle path
+    (N+1 x 3), obstacle active (1). Decision vector w (multiple shooting): per stage k < N
+    [z_k (11), u_k (3), s_k (1)], then z_N; single shooting: per stage [u_k, s_k].
+    """
+
+    def __init__(self, cfg, model):
+        import casadi as ca
+
+        cfg.validate()
+        self.cfg, self.model = cfg, model
+        self.N = N = cfg.horizon
+        self.np_ = NX + NU + (N + 1) * NX + N * NU + (N + 1) * 3 + 1
+        self.ms = cfg.transcription == "multiple_shooting"
+        z, v = ca.SX.sym("z", NZ), ca.SX.sym("v", NV)
+        self.step_fn = ca.Function("step", [z, v], [self._step(z, v)])
+        self._build(ca)
+
+    # -- stage pieces -------------------------------------------------------------------------
+    def _step(self, z, v):
+        """z_{k+1} = [x after Ts with u held, u]: the integrator of one stage."""
+        import casadi as ca
+
+        x, u = z[0:NX], v[0:NU]
+        h = self.cfg.Ts / self.cfg.integrator_steps
+        for _ in range(self.cfg.integrator_steps):
+            if self.cfg.integrator == "rk4":
+                x = rk4_step(x, u, self.model, h)
+            else:
+                x = x + h * dynamics(x, u, self.model)
+        return ca.vertcat(x, u)
+
+    def _stage_terms(self, ca, z, v, z_next, uref, p_obs, active):
+        """Residuals (for the least-squares cost), linear cost and constraints of one stage."""
+        c = self.cfg
+        u, s = v[0:NU], v[NU]
+        sq = lambda w: ca.DM(np.sqrt(np.asarray(w)))  # noqa: E731
+        res = [sq(c.Q_du) * (u - z[NX:NZ]), sq(c.Q_u) * (u - uref), ca.sqrt(c.slack_l2) * s]
+        d = p_obs - z_next[0:3]
+        h = active * ((c.r_s + c.r_d) ** 2 - ca.dot(d, d)) - s
+        g = ca.vertcat(h, u[1] - z[NX + 1], u[2] - z[NX + 2])
+        return res, c.slack_l1 * s, g
+
+    def _build(self, ca):
+        c, N = self.cfg, self.N
+        P = ca.SX.sym("p", self.np_)
+        x0, u_prev, xref, uref, pobs, active = self.unpack_params_sym(P)
+        sq_x = ca.DM(np.sqrt(np.asarray(c.Q_x)))
+        g_lo_stage = [-np.inf, -c.dphi_max, -c.dtheta_max]
+        g_hi_stage = [0.0, c.dphi_max, c.dtheta_max]
+        w, res, lin, g, lbg, ubg = [], [], 0, [], [], []
+        z = ca.vertcat(x0, u_prev)
+        if self.ms:
+            zk = ca.SX.sym("z0", NZ)
+            w.append(zk)
+            z = zk
+        for k in range(N):
+            vk = ca.SX.sym("v%d" % k, NV)
+            w.append(vk)
+            z_next_pred = self.step_fn(z, vk)
+            # (x^d_0 - x_0) is constant (x_0 is given) and omitted
+            r_k, l_k, g_k = self._stage_terms(ca, z, vk, z_next_pred, uref[k, :].T, pobs[k + 1, :].T, active)
+            if self.ms:
+                z_next = ca.SX.sym("z%d" % (k + 1), NZ)
+                w.append(z_next)
+                g += [z_next_pred - z_next, g_k]          # HPIPM order: gap_k, then stage k
+                lbg += [0.0] * NZ + g_lo_stage
+                ubg += [0.0] * NZ + g_hi_stage
+            else:
+                z_next = z_next_pred
+                g += [g_k]
+                lbg += g_lo_stage
+                ubg += g_hi_stage
+            res += r_k + [sq_x * (z_next[0:NX] - xref[k + 1, :].T)]
+            lin = lin + l_k
+            z = z_next
+        self.P = P
+        self.w = ca.vertcat(*w)
+        self.residual = ca.vertcat(*res)
+        self.f_lin = lin
+        self.f = ca.dot(self.residual, self.residual) + lin
+        self.g = ca.vertcat(*g)
+        self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
+        self.nw = self.w.shape[0]
+        self.stage = NZ + NV if self.ms else NV             # decision variables per stage
+        self.stage_g = NZ + NG_STAGE if self.ms else NG_STAGE  # constraints per stage
+
+    def unpack_params_sym(self, P):
+        N = self.N
+        i = 0
+        out = []
+        for rows, cols in ((1, NX), (1, NU), (N + 1, NX), (N, NU), (N + 1, 3), (1, 1)):
+            n = rows * cols
+            blk = P[i:i + n]
+            out.append(blk if rows == 1 else blk.reshape((cols, rows)).T)
+            i += n
+        return out
+
+    # -- numeric packing -----------------------------------------------------------------------
+    def pack_params(self, x0, u_prev, x_ref, u_ref, obs_path, obs_active):
+        """One parameter vector; row-major blocks (CasADi reshapes column-major: see above)."""
+        N = self.N
+        parts = [np.asarray(x0, float).reshape(NX), np.asarray(u_prev, float).reshape(NU),
+                 np.asarray(x_ref, float).reshape(N + 1, NX).reshape(-1),
+                 np.asarray(u_ref, float).reshape(N, NU).reshape(-1),
+                 np.asarray(obs_path, float).reshape(N + 1, 3).reshape(-1), [1.0 if obs_active else 0.0]]
+        return np.concatenate(parts)
+
+    def bounds(self, x0, u_prev):
+        """lbw, ubw: inputs in their bounds, slack >= 0, z_0 = [x0, u_prev] (multiple shooting)."""
+        c = self.cfg
+        lo = np.full(self.nw, -np.inf)
+        hi = np.full(self.nw, np.inf)
+        off = NZ if self.ms else 0
+        for k in range(self.N):
+            i = k * self.stage + off
+            lo[i:i + NU], hi[i:i + NU] = c.u_min, c.u_max
+            lo[i + NU] = 0.0
+        if self.ms:
+            z0 = np.concatenate([np.asarray(x0, float).reshape(NX), np.asarray(u_prev, float).reshape(NU)])
+            lo[:NZ] = hi[:NZ] = z0
+        return lo, hi
+
+    def split(self, w):
+        """Decision vector -> (Z (N+1, 11) or None, U (N, 3), S (N,))."""
+        w = np.asarray(w, dtype=float).reshape(-1)
+        N, st = self.N, self.stage
+        if self.ms:
+            body = w[: N * st].reshape(N, st)
+            Z = np.vstack([body[:, :NZ], w[N * st:].reshape(1, NZ)])
+            V = body[:, NZ:]
+        else:
+            Z, V = None, w.reshape(N, NV)
+        return Z, V[:, :NU].copy(), V[:, NU].copy()
+
+    def join(self, Z, U, S):
+        N = self.N
+        V = np.hstack([np.asarray(U, float).reshape(N, NU), np.asarray(S, float).reshape(N, 1)])
+        if not self.ms:
+            return V.reshape(-1)
+        Z = np.asarray(Z, float).reshape(N + 1, NZ)
+        return np.concatenate([np.hstack([Z[:N], V]).reshape(-1), Z[N]])
+
+    def simulate(self, x0, u_prev, U):
+        """States x_0..x_N (N+1, 8) from x0 under U with the NMPC's own integrator."""
+        z = np.concatenate([np.asarray(x0, float), np.asarray(u_prev, float)])
+        out = [z]
+        for u in np.asarray(U, float).reshape(self.N, NU):
+            z = np.asarray(self.step_fn(z, np.r_[u, 0.0])).reshape(-1)
+            out.append(z)
+        return np.array(out)[:, :NX]
+
+    def guess(self, x0, u_prev, U=None):
+        """A consistent initial guess: U (default hover) simulated from x0, zero slack."""
+        U = np.tile(self.model.hover_input(), (self.N, 1)) if U is None else np.asarray(U, float)
+        U = np.minimum(np.maximum(U, self.cfg.u_min), self.cfg.u_max)
+        X = self.simulate(x0, u_prev, U)
+        Uprev = np.vstack([np.asarray(u_prev, float)[None, :], U])
+        Z = np.hstack([X, Uprev])
+        return self.join(Z, U, np.zeros(self.N))
+
+    def shift(self, w, x0, u_prev):
+        """Warm start: the previous solution advanced one stage, last stage repeated.
+
+        The new initial augmented state is set to [x0, u_prev] (multiple shooting), which opens
+        a gap at stage 0 that the next iteration closes.
+        """
+        Z, U, S = self.split(w)
+        U = np.vstack([U[1:], U[-1:]])
+        S = np.concatenate([S[1:], S[-1:]])
+        if Z is None:
+            return self.join(None, U, S)
+        z_last = np.asarray(self.step_fn(Z[-1], np.r_[U[-1], 0.0])).reshape(-1)
+        Z = np.vstack([Z[1:], z_last[None, :]])
+        Z[0, :NX], Z[0, NX:] = np.asarray(x0, float), np.asarray(u_prev, float)
+        return self.join(Z, U, S)
+
+    def trajectory(self, w, x0, u_prev):
+        """(X (N+1, 8), U (N, 3), S (N,)) of a decision vector; states simulated if single shooting."""
+        Z, U, S = self.split(w)
+        X = self.simulate(x0, u_prev, U) if Z is None else Z[:, :NX]
+        return X, U, S
+
+
+def obstacle_clearance(X, obs_path, obs_active, cfg):
+    """(worst penetration of the safety sphere [m] (0: none), smallest distance [m]) over j = 1..N."""
+    if not obs_active:
+        return 0.0, math.inf
+    d = np.linalg.norm(np.asarray(X)[1:, 0:3] - np.asarray(obs_path)[1:], axis=1)
+    return float(max(0.0, cfg.r_s + cfg.r_d - d.min())), float(d.min())
+

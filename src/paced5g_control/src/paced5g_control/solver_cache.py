@@ -1,0 +1,115 @@
+"""Compile CasADi-generated C code once and keep the shared library on disk (ROS-free).
+
+Generating, compiling and loading is what makes a restarted optimizer pod ready in seconds:
+the C file is generated (well under a second), its key is computed, and only a miss runs gcc
+(tens of seconds for the N = 60 problem). The key is the SHA-256 of everything the library
+depends on: the generated source, a description of the problem (every NMPC and model
+parameter, the solver and its options), the CasADi version, the machine and the compiler
+command. Change any of them and the key changes, so a stale library is never loaded.
+
+Libraries are written to a temporary name and renamed into place, so two processes compiling
+the same key at once both end up with a complete file.
+"""
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+
+CACHE_ENV = "PACED5G_SOLVER_CACHE"
+
+
+def default_cache_dir():
+    """$PACED5G_SOLVER_CACHE, else <workspace>/.paced5g/solver_cache, else ~/.cache/paced5g/solver_cache.
+
+    The workspace is $PACED5G_ROOT (set by scripts/env.sh) or the first parent of this file
+    holding a ``.paced5g`` directory or ``src/paced5g_control`` (a source checkout).
+    """
+    if os.environ.get(CACHE_ENV):
+        return os.environ[CACHE_ENV]
+    root = os.environ.get("PACED5G_ROOT")
+    if not root:
+        d = os.path.dirname(os.path.abspath(__file__))
+        while os.path.dirname(d) != d:
+            if os.path.isdir(os.path.join(d, ".paced5g")) or os.path.isdir(os.path.join(d, "src", "paced5g_control")):
+                root = d
+                break
+            d = os.path.dirname(d)
+    if root:
+        return os.path.join(root, ".paced5g", "solver_cache")
+    return os.path.join(os.path.expanduser("~"), ".cache", "paced5g", "solver_cache")
+
+
+def _canonical(obj):
+    """JSON text that is the same for equal descriptions (sorted keys, tuples as lists)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=repr)
+
+
+class SolverCache:
+    """A directory of compiled libraries named ``<name>-<key16>.so``."""
+
+    def __init__(self, directory=None, compiler="gcc", flags=("-O1",), timeout=1800.0, keep=24):
+        self.directory = os.path.abspath(directory or default_cache_dir())
+        self.compiler = compiler
+        self.flags = tuple(flags)
+        self.timeout = float(timeout)
+        self.keep = int(keep)
+        self.hits = 0
+        self.misses = 0
+        self.compile_time = 0.0
+
+    def key(self, source, description):
+        """SHA-256 over the generated source, the problem description and the toolchain."""
+        import casadi
+
+        h = hashlib.sha256()
+        for part in (source, _canonical(description), casadi.__version__, platform.machine(),
+                     platform.system(), self.compiler, " ".join(self.flags)):
+            h.update(part.encode("utf-8") if isinstance(part, str) else part)
+            h.update(b"\0")
+        return h.hexdigest()
+
+    def library(self, name, generate, description):
+        """Path of the compiled library for ``generate`` (a callable writing C to a path).
+
+        Returns (path, key, hit). Raises RuntimeError when the compiler fails.
+        """
+        os.makedirs(self.directory, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="p5gen-", dir=self.directory) as tmp:
+            c_file = os.path.join(tmp, name + ".c")
+            generate(c_file)
+            with open(c_file, "rb") as f:
+                source = f.read()
+            key = self.key(source, description)
+            path = os.path.join(self.directory, "%s-%s.so" % (name, key[:16]))
+            if os.path.exists(path):
+                self.hits += 1
+                os.utime(path)
+                return path, key, True
+            self.misses += 1
+            t0 = time.monotonic()
+            out = os.path.join(tmp, name + ".so")
+            cmd = [self.compiler, "-shared", "-fPIC", *self.flags, c_file, "-o", out, "-lm"]
+            try:
+                subprocess.run(cmd, check=True, timeout=self.timeout, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            except (OSError, subprocess.SubprocessError) as e:
+                detail = getattr(e, "stdout", b"") or b""
+                raise RuntimeError("compiling %s failed: %s %s" % (name, e, detail.decode("utf-8", "replace")[-2000:])) from e
+            os.replace(out, path)
+            self.compile_time += time.monotonic() - t0
+        self._prune()
+        return path, key, False
+
+    def _prune(self):
+        """Keep the ``keep`` most recently used libraries."""
+        libs = [os.path.join(self.directory, f) for f in os.listdir(self.directory) if f.endswith(".so")]
+        if len(libs) <= self.keep:
+            return
+        libs.sort(key=lambda p: os.path.getmtime(p), reverse=True)
+        for p in libs[self.keep:]:
+            try:
+                os.remove(p)
+            except OSError:
+                pass

@@ -1,0 +1,196 @@
+"""The NMPC formulation and its solvers (no code generation here: CasADi's SX virtual machine)."""
+import math
+
+import numpy as np
+import pytest
+
+ca = pytest.importorskip("casadi")
+
+from paced5g_control.model import ModelParams, dynamics, integrate  # noqa: E402
+from paced5g_control.nmpc import NmpcConfig, NmpcProblem, obstacle_path, reference_states  # noqa: E402
+from paced5g_control.solver_guard import MODE_OPTIMAL, MpcRequest, NmpcOptimizer  # noqa: E402
+from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
+
+MODEL = ModelParams()
+TOL = 1e-6
+
+
+def hover_request(cfg, p=(0.0, 1.0, 0.8), x0=None, **kw):
+    n = cfg.horizon + 1
+    x0 = np.r_[p, np.zeros(5)] if x0 is None else np.asarray(x0, float)
+    return MpcRequest(x0=x0, ref_pos=np.tile(p, (n, 1)), ref_vel=np.zeros((n, 3)), ref_acc=np.zeros((n, 3)),
+                      u_prev=MODEL.hover_input(), **kw)
+
+
+def check_bounds(U, u_prev, cfg):
+    """Every stage inside the input bounds, every step (from u_prev on) inside the rate bounds."""
+    assert np.all(U >= cfg.u_min - TOL) and np.all(U <= cfg.u_max + TOL)
+    dU = np.diff(np.vstack([u_prev, U])[:, 1:3], axis=0)
+    assert np.all(np.abs(dU[:, 0]) <= cfg.dphi_max + TOL)
+    assert np.all(np.abs(dU[:, 1]) <= cfg.dtheta_max + TOL)
+
+
+def test_config_uses_the_crazyflie_thrust_map_and_rejects_unknown_keys():
+    cc = pytest.importorskip("paced5g_tunnel.crazyflie_cmd")
+    cfg = NmpcConfig.from_dict({"thrust_max_pwm": 60000, "thrust_min_pwm": 10000})
+    assert cfg.thrust_max == pytest.approx(cc.pwm_to_thrust(60000)) == pytest.approx(0.5568, abs=1e-3)
+    assert cfg.thrust_min == pytest.approx(cc.pwm_to_thrust(10000))
+    with pytest.raises(ValueError, match="unknown nmpc parameters: Q_z"):
+        NmpcConfig.from_dict({"Q_z": 1})
+    with pytest.raises(ValueError, match="Q_x"):
+        NmpcConfig.from_dict({"Q_x": [1, 2, 3]})
+
+
+def test_pack_split_join_round_trip_and_parameter_layout():
+    cfg = NmpcConfig(horizon=5)
+    pr = NmpcProblem(cfg, MODEL)
+    rng = np.random.default_rng(0)
+    w = rng.normal(size=pr.nw)
+    Z, U, S = pr.split(w)
+    np.testing.assert_array_equal(pr.join(Z, U, S), w)
+    # the parameter vector lands where the symbolic unpacking expects it
+    x0, up = rng.normal(size=8), rng.normal(size=3)
+    xr, ur, ob = rng.normal(size=(6, 8)), rng.normal(size=(5, 3)), rng.normal(size=(6, 3))
+    p = pr.pack_params(x0, up, xr, ur, ob, True)
+    parts = ca.Function("u", [pr.P], pr.unpack_params_sym(pr.P))(p)
+    for got, want in zip(parts, (x0, up, xr, ur, ob, [1.0])):
+        np.testing.assert_allclose(np.asarray(got).reshape(np.shape(want)), want)
+
+
+def test_prediction_is_the_model_integrated_with_rk4():
+    cfg = NmpcConfig(horizon=10)
+    pr = NmpcProblem(cfg, MODEL)
+    x0 = np.array([0, 0, 1, 0.3, -0.2, 0.1, 0.05, -0.05])
+    U = np.tile([0.3, 0.1, -0.1], (10, 1))
+    X = pr.simulate(x0, MODEL.hover_input(), U)
+    ref = x0
+    for k in range(10):
+        ref = integrate(ref, U[k], MODEL, cfg.Ts, max_step=cfg.Ts / 50)
+    np.testing.assert_allclose(X[-1], ref, atol=1e-5)
+
+
+def test_obstacle_path_is_exact_free_fall():
+    cfg = NmpcConfig(horizon=60)
+    path = obstacle_path([1, 2, 3], [0.5, 0, 2], cfg)
+    t = 60 * cfg.Ts
+    np.testing.assert_allclose(path[-1], [1 + 0.5 * t, 2, 3 + 2 * t - 0.5 * 9.81 * t * t])
+
+
+def test_feedforward_reference_inverts_the_model():
+    cfg = NmpcConfig(horizon=30, input_reference="feedforward")
+    shape = make_shape({"shape": "fast_circle"})
+    P, V, A = sample_horizon(shape, 1.0, cfg.Ts, 30)
+    x_ref, u_ref = reference_states(P, V, A, MODEL, cfg)
+    for k in (0, 7, 29):
+        x = np.r_[P[k], V[k], x_ref[k, 6:8]]
+        np.testing.assert_allclose(dynamics(x, u_ref[k], MODEL)[3:6], A[k], atol=1e-9)
+    x_ref, u_ref = reference_states(P, V, A, MODEL, NmpcConfig(horizon=30))
+    np.testing.assert_allclose(u_ref, np.tile(MODEL.hover_input(), (30, 1)))
+    assert np.all(x_ref[:, 6:8] == 0)
+
+
+@pytest.mark.parametrize("solver", ["rti_hpipm", "ipopt"])
+def test_holds_hover_at_equilibrium(solver):
+    cfg = NmpcConfig()
+    opt = NmpcOptimizer(cfg, MODEL, solver)
+    req = hover_request(cfg)
+    for _ in range(3):
+        res = opt.solve(req)
+        assert res.mode == MODE_OPTIMAL and res.success
+        np.testing.assert_allclose(res.u, MODEL.hover_input(), atol=1e-5)
+        np.testing.assert_allclose(res.predicted_positions, np.tile(req.ref_pos[0], (cfg.horizon + 1, 1)), atol=1e-5)
+
+
+@pytest.mark.parametrize("solver", ["rti_hpipm", "ipopt"])
+def test_every_stage_respects_input_and_rate_bounds(solver):
+    """A target 3 m away, up and sideways, from a tilted, moving start saturates everything."""
+    cfg = NmpcConfig(horizon=40)
+    opt = NmpcOptimizer(cfg, MODEL, solver)
+    x0 = np.array([0, 0, 0.5, -1.0, 1.0, -0.5, 0.2, -0.2])
+    u_prev = np.array([0.2, 0.25, -0.25])
+    req = hover_request(cfg, p=(3.0, -3.0, 3.0), x0=x0)
+    req.u_prev = u_prev
+    res = opt.solve(req)
+    assert res.mode == MODE_OPTIMAL
+    check_bounds(res.u_plan, u_prev, cfg)
+    # the bounds are active: the plan really pushes against them
+    assert res.u_plan[:, 0].max() == pytest.approx(cfg.thrust_max, abs=1e-4)
+    assert np.abs(np.diff(res.u_plan[:, 1])).max() == pytest.approx(cfg.dphi_max, abs=1e-4)
+    for _ in range(5):      # and stay so as the RTI iterates along
+        req.u_prev = res.u
+        res = opt.solve(req)
+        check_bounds(res.u_plan, req.u_prev, cfg)
+
+
+@pytest.mark.parametrize("solver", ["rti_hpipm", "ipopt"])
+def test_predicted_path_stays_outside_the_sphere_when_the_obstacle_sits_on_the_reference(solver):
+    cfg = NmpcConfig(obstacle_gravity=0.0)          # a ball hanging still on the reference
+    opt = NmpcOptimizer(cfg, MODEL, solver)
+    target = np.array([0.0, 1.0, 0.8])
+    x0 = np.r_[target + [-0.6, 0, 0], np.zeros(5)]
+    req = hover_request(cfg, p=target, x0=x0, obstacle_active=True, obstacle_pos=target, obstacle_vel=np.zeros(3))
+    for _ in range(8):      # the RTI converges over a few steps on a fixed problem
+        res = opt.solve(req)
+        assert res.mode == MODE_OPTIMAL
+        req.u_prev = res.u
+    d = np.linalg.norm(res.predicted_positions[1:] - target, axis=1)
+    assert d.min() >= cfg.r_s + cfg.r_d - 2e-3, d.min()
+    assert res.obstacle_violation <= 2e-3
+    # it goes as close as allowed: the constraint, not the cost, decides
+    assert d.min() <= cfg.r_s + cfg.r_d + 0.02
+    check_bounds(res.u_plan, req.u_prev, cfg)
+
+
+def test_thrown_ball_crossing_the_reference_is_avoided_over_the_horizon():
+    cfg = NmpcConfig()
+    opt = NmpcOptimizer(cfg, MODEL, "ipopt")
+    target = np.array([0.0, 1.0, 0.8])
+    T = 0.6    # the ball passes through the reference point T seconds from now
+    p0 = target + [1.5, 0.0, -0.2]
+    v0 = (target - p0) / T + [0, 0, 0.5 * 9.81 * T]
+    req = hover_request(cfg, p=target, obstacle_active=True, obstacle_pos=p0, obstacle_vel=v0)
+    res = opt.solve(req)
+    path = obstacle_path(p0, v0, cfg)
+    d = np.linalg.norm(res.predicted_positions[1:] - path[1:], axis=1)
+    assert d.min() >= cfg.r_s + cfg.r_d - 1e-3
+    assert res.min_obstacle_distance == pytest.approx(d.min(), abs=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["rti_hpipm", "ipopt"])
+def test_sudden_obstacle_inside_the_sphere_is_not_infeasible(solver):
+    cfg = NmpcConfig(obstacle_gravity=0.0)
+    opt = NmpcOptimizer(cfg, MODEL, solver)
+    p = np.array([0.0, 1.0, 0.8])
+    req = hover_request(cfg, p=p, obstacle_active=True, obstacle_pos=p + [0.05, 0, 0], obstacle_vel=np.zeros(3))
+    res = opt.solve(req)
+    assert res.mode == MODE_OPTIMAL and res.success, res.status
+    assert np.all(np.isfinite(res.u))
+    check_bounds(res.u_plan, req.u_prev, cfg)
+    # the violation is reported, and the plan gets out of the sphere
+    assert res.obstacle_violation > 0.1
+    d = np.linalg.norm(res.predicted_positions - (p + [0.05, 0, 0]), axis=1)
+    assert d[-1] >= cfg.r_s + cfg.r_d - 1e-3
+    assert d[-1] > d[1]
+
+
+def test_panoc_solves_the_same_problem():
+    cfg = NmpcConfig(horizon=20)
+    opt = NmpcOptimizer(cfg, MODEL, "panoc")
+    x0 = np.r_[0.2, 0.9, 0.7, np.zeros(5)]
+    req = hover_request(cfg, x0=x0)
+    res = opt.solve(req)
+    ref = NmpcOptimizer(cfg, MODEL, "ipopt").solve(req)
+    assert res.mode == MODE_OPTIMAL and res.success, res.status
+    check_bounds(res.u_plan, req.u_prev, cfg)
+    np.testing.assert_allclose(res.u, ref.u, atol=2e-3)
+    assert res.cost == pytest.approx(ref.cost, rel=2e-2)
+
+
+def test_euler_transcription_is_the_papers_forward_euler():
+    cfg = NmpcConfig(horizon=3, integrator="euler")
+    pr = NmpcProblem(cfg, MODEL)
+    x0 = np.array([0, 0, 1, 0.3, 0, 0, 0.1, 0])
+    u = np.array([0.3, 0.0, 0.1])
+    X = pr.simulate(x0, MODEL.hover_input(), np.tile(u, (3, 1)))
+    np.testing.assert_allclose(X[1], x0 + cfg.Ts * dynamics(x0, u, MODEL), atol=1e-12)
+    assert math.isfinite(X[-1].sum())
