@@ -59,7 +59,7 @@ class NotReady(Exception):
 
 
 def sh(*argv, check=True):
-    res = subprocess.run(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, universal_newlines=True)
+    res = subprocess.run(list(argv), capture_output=True, text=True)
     if check and res.returncode != 0:
         raise HarnessError("%s: %s" % (" ".join(argv), res.stderr.strip()))
     return res
@@ -81,11 +81,11 @@ class Netns:
     def remove_stale(base="p5dep"):
         """Namespaces of earlier runs of this harness whose process is gone."""
         for ns in sh("ip", "netns", "list").stdout.split("\n"):
-            mt = re.match(r"^(%s(\d+))-\S+" % base, ns)
+            mt = re.match(r"^(%s(\d+))n\d+-\S+" % base, ns)
             if mt and not os.path.exists("/proc/%s" % mt.group(2)):
                 sh("ip", "netns", "del", ns.split()[0], check=False)
         for d in glob.glob("/etc/netns/%s*" % base):
-            mt = re.match(r"^%s(\d+)-" % base, os.path.basename(d))
+            mt = re.match(r"^%s(\d+)n\d+-" % base, os.path.basename(d))
             if mt and not os.path.exists("/proc/%s" % mt.group(1)):
                 shutil.rmtree(d, ignore_errors=True)
 
@@ -222,7 +222,8 @@ class Pod:
                 rc = p.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 procs.stop(p)
-                raise HarnessError("%s: init container %s did not finish in %.0f s" % (self.name, c["name"], timeout))
+                raise HarnessError("%s: init container %s did not finish in %.0f s" % (
+                    self.name, c["name"], timeout)) from None
             if rc != 0:
                 raise HarnessError("%s: init container %s exited %d: %s" % (self.name, c["name"], rc, tail(log)))
 
@@ -259,7 +260,7 @@ class Pod:
     def exec_json(self, argv, timeout=30):
         """`kubectl exec`: a command in this pod's namespace with its container's environment."""
         res = subprocess.run(["ip", "netns", "exec", self.ns] + argv, env=self.env(self.container),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, universal_newlines=True, timeout=timeout)
+                             capture_output=True, text=True, timeout=timeout)
         if res.returncode != 0:
             raise HarnessError("%s: %s failed: %s" % (self.name, " ".join(argv), res.stderr.strip()[-1500:]))
         return json.loads(res.stdout)
@@ -278,8 +279,11 @@ def tail(path, n=25):
 class Harness:
     """The rendered objects of one kustomization, run as pods. Use as a context manager."""
 
+    _runs = 0  # harnesses of this process so far: each names its namespaces p5dep<pid>n<run>-*
+
     def __init__(self, objs, workdir=None, devel=None, secrets=None):
         self.objs = objs
+        self.prefix = None
         self.devel = devel or find_devel()
         self.workdir = workdir or tempfile.mkdtemp(prefix="p5dep-harness-")
         self.configmaps = {c["metadata"]["name"]: c.get("data", {}) for c in m.of_kind(objs, "ConfigMap")}
@@ -306,7 +310,9 @@ class Harness:
 
     def __enter__(self):
         Netns.remove_stale()
-        self.net = Netns("p5dep%d" % os.getpid())
+        Harness._runs += 1
+        self.prefix = "p5dep%dn%d" % (os.getpid(), Harness._runs)
+        self.net = Netns(self.prefix)
         return self
 
     def __exit__(self, *exc):
@@ -428,7 +434,7 @@ def runnable(pod, devel):
     missing = []
     if not os.access(os.path.join(devel, "lib", pkg, exe), os.X_OK):
         missing.append("%s/%s" % (pkg, exe))
-    data = pod.h.configmaps.get(next((v["configMap"]["name"] for v in pod.spec["volumes"] if "configMap" in v)), {})
+    data = pod.h.configmaps.get(next(v["configMap"]["name"] for v in pod.spec["volumes"] if "configMap" in v), {})
     missing += [os.path.basename(p) for p in params if os.path.basename(p) not in data]
     return ", ".join(missing) or None
 
@@ -454,7 +460,7 @@ def prove_wiring(h, report):
     report["ready_s"] = round(time.monotonic() - t0, 1)
     graph = h.graph()
     report["registered"] = {}
-    for name, pod in h.pods.items():
+    for pod in h.pods.values():
         inv = m.pod_invocation(pod.container)
         if inv is None:
             continue
@@ -496,22 +502,31 @@ def prove_master_restart_recovery(h, report):
 
 FLIGHT_NEEDS = ["paced5g_control/mpc", "paced5g_control/optimizer", "paced5g_tunnel/udp_tunnel",
                 "paced5g_sim/crazyflie_sim", "paced5g_sim/link_emulator"]
+# Euclidean tracking RMS of scenario 1 with the estimator on: the one-machine integration test's bound.
+TRACKING_RMS_BOUND = 0.05  # [m]
+
+
+def flight_missing(devel, objs):
+    """What the closed-loop flight still needs from the project (empty when it can fly)."""
+    missing = [x for x in FLIGHT_NEEDS if not os.access(os.path.join(devel, "lib", x), os.X_OK)]
+    data = next(iter(m.of_kind(objs, "ConfigMap")))["data"]
+    for d in m.of_kind(objs, "Deployment"):
+        inv = m.pod_invocation(m.main_container(d))
+        missing += [os.path.basename(p) for p in (inv[0] if inv else []) if os.path.basename(p) not in data]
+    if not glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "onboard.launch")):
+        missing.append("onboard.launch")
+    return sorted(set(missing))
 
 
 def fly_scenario1(h, report):
     """The closed loop through the tunnel and the link emulator, scored like the integration test.
 
-    Needs every node, the onboard launch file and the integration test's evaluation; raises
-    NotReady listing what is missing until they exist.
+    Raises NotReady listing what is missing until every node and the onboard launch file exist.
     """
-    missing = [x for x in FLIGHT_NEEDS if not os.access(os.path.join(h.devel, "lib", x), os.X_OK)]
-    missing += [k for k, v in report.get("not_runnable_yet", {}).items()]
-    onboard = glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "onboard.launch"))
-    if not onboard:
-        missing.append("onboard.launch")
+    missing = flight_missing(h.devel, h.objs)
     if missing:
-        raise NotReady("the closed-loop flight needs: %s" % ", ".join(sorted(set(missing))))
-    raise NotReady("onboard.launch exists: wire fly_scenario1 to it and to the integration test's RMS evaluation")
+        raise NotReady("the closed-loop flight needs: %s" % ", ".join(missing))
+    raise NotReady("every part exists now: the onboard side and scoring of fly_scenario1 are the next step")
 
 
 def main(argv=None):
