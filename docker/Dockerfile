@@ -36,10 +36,12 @@ COPY src/ src/
 COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
 RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_control;paced5g_tunnel"
 # The optimizer's compiled solver, built once here so that the optimizer pod is ready in
-# seconds instead of compiling at start. Needs paced5g_control.solver_cache (the optimizer's
-# precompile entry point).
+# seconds instead of compiling at start, from the same parameter files the ConfigMap ships
+# (the cache key covers them). Needs the precompile entry point of paced5g_control.solver_cache.
 RUN source /opt/paced5g/install/setup.bash \
- && python3 -m paced5g_control.solver_cache --build /opt/paced5g/solver-cache
+ && python3 -m paced5g_control.solver_cache --build /opt/paced5g/solver-cache \
+      /opt/paced5g/install/share/paced5g_control/config/model.yaml \
+      /opt/paced5g/install/share/paced5g_control/config/optimizer.yaml
 
 FROM deps AS build-onboard
 COPY src/ src/

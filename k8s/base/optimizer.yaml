@@ -37,7 +37,7 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/mpc.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/optimizer"]

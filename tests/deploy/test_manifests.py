@@ -239,13 +239,64 @@ def _launch_loads(path):
     return res
 
 
-def test_pods_load_the_same_files_as_the_edge_launch():
+# Pod arguments that are where this deployment keeps things, not parameters of the graph.
+DEPLOYMENT_SPECIFIC = {"/udp_tunnel/key_file"}  # the Secret's mount path (the launch file takes it as an arg)
+
+
+def _flatten(value, prefix, out):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(v, "%s/%s" % (prefix, k), out)
+    else:
+        out[prefix] = value
+    return out
+
+
+def _pod_params(objs):
+    """{param: value} the pods put on the master: their --params files, then their _private:=args."""
+    files, private = {}, {}
+    data = m.configmap_files(objs)
+    for d in m.of_kind(objs, "Deployment"):
+        inv = m.pod_invocation(m.main_container(d))
+        if not inv:
+            continue
+        params, _pkg, exe, args = inv
+        for p in params:
+            _flatten(yaml.safe_load(data[os.path.basename(p)]) or {}, "", files)
+        for a in args:
+            if a.startswith("_") and ":=" in a:
+                k, v = a[1:].split(":=", 1)
+                private["/%s/%s" % (exe, k)] = yaml.safe_load(v)
+    return files, private
+
+
+def _edge_launch_params():
+    roslaunch_config = pytest.importorskip("roslaunch.config", reason="needs ROS's roslaunch to read the launch files")
     edge = sorted(glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "edge.launch")))
-    if not edge:
-        pytest.skip("no edge.launch yet (the lead writes it): nothing to compare the pods with")
-    launch = set(_launch_loads(edge[0]))
-    pods = set(f for fs in _loaded_by_pods(m.render("k8s/base")).values() for f in fs)
-    assert pods == launch, "pods load %s, edge.launch loads %s" % (sorted(pods), sorted(launch))
+    if edge:
+        files = [edge[0]]
+    else:  # until the lead's edge.launch: what it will include
+        files = [os.path.join(m.ROOT, "src/paced5g_control/launch/control.launch"),
+                 (os.path.join(m.ROOT, "src/paced5g_tunnel/launch/tunnel.launch"), ["role:=edge"])]
+        if not all(os.path.exists(f if isinstance(f, str) else f[0]) for f in files):
+            pytest.skip("neither edge.launch nor control.launch + tunnel.launch exist yet")
+    cfg = roslaunch_config.load_config_default(files, None)
+    return {k: p.value for k, p in cfg.params.items() if not k.startswith(("/roslaunch", "/run_id", "/rosdistro", "/rosversion"))}
+
+
+def test_pods_put_the_same_parameters_on_the_master_as_the_edge_launch():
+    objs = m.render("k8s/base")
+    files, private = _pod_params(objs)
+    launch = _edge_launch_params()
+    missing_config = [n for n, f in _loaded_by_pods(objs).items() for x in f if x not in m.configmap_files(objs)]
+    if missing_config:
+        pytest.skip("pods whose config is not in any package yet: %s" % ", ".join(missing_config))
+    pods = dict(files, **private)
+    assert sorted(set(launch) - set(pods)) == [], "the launch files set these, the pods do not"
+    assert sorted(set(pods) - set(launch)) == [], "the pods set these, the launch files do not"
+    differ = {k: (pods[k], launch[k]) for k in pods if pods[k] != launch[k] and k not in DEPLOYMENT_SPECIFIC}
+    assert not differ, differ
+    assert set(private) >= DEPLOYMENT_SPECIFIC
 
 
 def test_launch_files_load_only_files_of_the_configmap_or_the_onboard_side():

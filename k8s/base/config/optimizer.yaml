@@ -14,7 +14,7 @@ optimizer:
       hpipm: {mode: speed_abs, iter_max: 50}
     ipopt:
       codegen: true
-      ipopt: {tol: 1.0e-6, max_iter: 100, mu_init: 1.0e-3, max_wall_time: 0.1}
+      ipopt: {tol: 1.0e-6, max_iter: 100, mu_strategy: adaptive, max_wall_time: 0.1}
     panoc:                # never code-generated (see solvers.py)
       alpaqa:
         alm: {tolerance: 1.0e-4, dual_tolerance: 1.0e-4, max_iter: 50, initial_penalty: 1000.0, max_time: 0.2}

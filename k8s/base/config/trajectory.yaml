@@ -7,7 +7,7 @@ trajectory_generator:
   shape: fast_circle  # circle (paper: w = 0.05 rad/s), fast_circle, hover, figure_eight, waypoints
   hold: 0.0           # hold the first point this long before the shape starts (take-off) [s]
   radius: 1.0         # [m] (figure_eight: half the width of the eight)
-  speed: 0.5          # fast_circle tangential speed; figure_eight: r w (speed between 1x and 1.41x) [m/s]
+  speed: 0.5          # fast_circle tangential speed; figure_eight: r w (its speed is 0.66x..1.41x this) [m/s]
   center: [0.0, 0.0]  # [m]
   z: 0.8              # [m]
   position: [0.0, 1.0, 0.8]  # hover point [m]
