@@ -31,7 +31,7 @@ udp_tunnel:
     floor: 0.0                # [m]
     cut_height: 0.05          # [m] above the floor: motors off
     odom_timeout: 0.2         # [s]
-    blind_thrust: 0.95        # x hover thrust without odometry
+    blind_thrust: 0.98        # x hover thrust without odometry (a ~0.2 m/s^2 sink)
     blind_time: 2.0           # [s] then motors off
     mass: 0.027               # [kg] (paced5g_control/config/model.yaml uav_model.mass)
   topics:

@@ -1,0 +1,24 @@
+<launch>
+  <!-- One endpoint of the PACED-5G UDP tunnel.
+       roslaunch paced5g_tunnel tunnel.launch role:=edge key_file:=/path/tunnel.key
+       roslaunch paced5g_tunnel tunnel.launch role:=onboard key_file:=/path/tunnel.key peer:=127.0.0.1:47100
+       Empty listen/peer/key_file keep the config file's values. -->
+  <arg name="role" default="edge"/>
+  <arg name="config" default="$(find paced5g_tunnel)/config/$(arg role).yaml"/>
+  <arg name="key_file" default=""/>
+  <arg name="listen" default=""/>
+  <arg name="peer" default=""/>
+  <arg name="insecure" default="false"/>
+  <arg name="output" default="log"/>
+  <arg name="required" default="false"/>  <!-- true: the launch ends when the endpoint dies -->
+
+  <!-- config files are keyed by node name, so they load at the launch root -->
+  <rosparam command="load" file="$(arg config)"/>
+  <node pkg="paced5g_tunnel" type="udp_tunnel" name="udp_tunnel" output="$(arg output)" required="$(arg required)">
+    <param name="role" value="$(arg role)"/>
+    <param name="insecure" value="$(arg insecure)"/>
+    <param name="key_file" value="$(arg key_file)" if="$(eval key_file != '')"/>
+    <param name="listen" value="$(arg listen)" if="$(eval listen != '')"/>
+    <param name="peer" value="$(arg peer)" if="$(eval peer != '')"/>
+  </node>
+</launch>
