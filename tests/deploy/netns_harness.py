@@ -209,8 +209,13 @@ class Pod:
         return env
 
     def argv(self, container, argv=None):
+        """`ip netns exec` of the container's command and args (or of a probe's command), translated."""
         argv = argv if argv is not None else list(container.get("command", [])) + list(container.get("args", []))
         return ["ip", "netns", "exec", self.ns] + [self.translate(container, a) for a in argv]
+
+    def exec_argv(self, argv):
+        """`kubectl exec` of a harness command: only image programs are mapped, its own paths are kept."""
+        return ["ip", "netns", "exec", self.ns] + [m.to_workspace(a) or a for a in argv]
 
     # -- lifecycle
     def run_init(self, timeout):
@@ -259,7 +264,7 @@ class Pod:
 
     def exec_json(self, argv, timeout=30):
         """`kubectl exec`: a command in this pod's namespace with its container's environment."""
-        res = subprocess.run(["ip", "netns", "exec", self.ns] + argv, env=self.env(self.container),
+        res = subprocess.run(self.exec_argv(argv), env=self.env(self.container),
                              capture_output=True, text=True, timeout=timeout)
         if res.returncode != 0:
             raise HarnessError("%s: %s failed: %s" % (self.name, " ".join(argv), res.stderr.strip()[-1500:]))
@@ -381,10 +386,11 @@ class Harness:
             raise HarnessError("%s: %s still %s after %.0f s:\n%s" % (
                 pod.name, kind, "failing" if want_ok else "passing", timeout, tail(pod.log)))
 
-    def wait_ready(self, timeout=90.0):
+    def wait_ready(self):
+        """Each pod's startupProbe, then readinessProbe, within the time its manifest grants."""
         for pod in self.pods.values():
-            self.wait_probe(pod, "startupProbe", timeout=timeout)
-            self.wait_probe(pod, "readinessProbe", timeout=timeout)
+            for kind in ("startupProbe", "readinessProbe"):
+                self.wait_probe(pod, kind, timeout=probe_budget(pod.container.get(kind)))
 
     # -- inspection
     def master_pod(self):
@@ -416,6 +422,13 @@ class Harness:
         self.net.write_etc(drone, [])
         self.extra = {"link": link, "drone": drone}
         return link, drone
+
+
+def probe_budget(spec, floor=30.0):
+    """Seconds a kubelet waits before giving up on a probe: delay + period x failureThreshold."""
+    if not spec:
+        return floor
+    return max(floor, spec.get("initialDelaySeconds", 0) + spec.get("periodSeconds", 10) * spec.get("failureThreshold", 3))
 
 
 def find_devel():
@@ -495,15 +508,20 @@ def prove_master_restart_recovery(h, report):
     for p in nodes:
         p.restart()
     for p in nodes:
-        h.wait_probe(p, "startupProbe")
-        h.wait_probe(p, "readinessProbe")
+        for kind in ("startupProbe", "readinessProbe"):
+            h.wait_probe(p, kind, timeout=probe_budget(p.container.get(kind)))
     report["restart_recovery"] = sorted(p.name for p in nodes)
 
 
 FLIGHT_NEEDS = ["paced5g_control/mpc", "paced5g_control/optimizer", "paced5g_tunnel/udp_tunnel",
                 "paced5g_sim/crazyflie_sim", "paced5g_sim/link_emulator"]
-# Euclidean tracking RMS of scenario 1 with the estimator on: the one-machine integration test's bound.
+# Euclidean tracking RMS of scenario 1 with the estimator on: the one-machine integration test's bound
+# (paced5g_control/test/rostest/check_control.py asserts the same 5 cm).
 TRACKING_RMS_BOUND = 0.05  # [m]
+EDGE_TOPICS = ["/reference", "/uav/odometry", "/obstacle/odometry", "/cmd_stamped", "/cmd_old", "/delay",
+               "/uav/predicted_state", "/obstacle/predicted_state", "/mpc/diagnostics", "/tunnel/stats"]
+ONBOARD_TOPICS = ["/sim/ground_truth", "/uav/odometry", "/obstacle/odometry", "/cmd_vel", "/cmd_stamped",
+                  "/tunnel/stats"]
 
 
 def flight_missing(devel, objs):
@@ -513,20 +531,110 @@ def flight_missing(devel, objs):
     for d in m.of_kind(objs, "Deployment"):
         inv = m.pod_invocation(m.main_container(d))
         missing += [os.path.basename(p) for p in (inv[0] if inv else []) if os.path.basename(p) not in data]
-    if not glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "onboard.launch")):
-        missing.append("onboard.launch")
+    for launch in ("paced5g_tunnel/launch/tunnel.launch", "paced5g_sim/launch/sim.launch"):
+        if not os.path.exists(os.path.join(m.ROOT, "src", launch)):
+            missing.append(launch)
     return sorted(set(missing))
 
 
-def fly_scenario1(h, report):
-    """The closed loop through the tunnel and the link emulator, scored like the integration test.
+class Onboard:
+    """The drone's side in its own namespace: its master, the onboard tunnel, the simulator."""
 
-    Raises NotReady listing what is missing until every node and the onboard launch file exist.
+    def __init__(self, h, ns, key_file, scenario="scenario1"):
+        self.h, self.ns = h, ns
+        self.dir = os.path.join(h.workdir, "drone")
+        os.makedirs(self.dir, exist_ok=True)
+        self.env = dict(h.image_env, ROS_MASTER_URI="http://%s:11311" % DRONE_IP, ROS_IP=DRONE_IP,
+                        ROS_HOME=os.path.join(self.dir, "ros"))
+        self.key_file, self.scenario = key_file, scenario
+
+    def run(self, name, argv):
+        p = procs.start(["ip", "netns", "exec", self.ns, os.path.join(m.ROOT, "docker", "ros_entrypoint.sh")] + argv,
+                        self.env, os.path.join(self.dir, name + ".log"))
+        self.h.track(p)
+        return p
+
+    def start(self):
+        self.run("master", ["roscore", "-p", "11311"])
+        probe = subprocess.run(["ip", "netns", "exec", self.ns, sys.executable,
+                                os.path.join(m.ROOT, "docker", "paced5g_probe.py"), "master", "--wait", "30"],
+                               env=self.env, capture_output=True, text=True, timeout=60)
+        if probe.returncode != 0:
+            raise HarnessError("onboard master: %s" % probe.stderr)
+        self.run("tunnel", ["roslaunch", "paced5g_tunnel", "tunnel.launch", "role:=onboard",
+                            "peer:=%s:%d" % (LINK_DRONE_IP, LINK_LISTEN_PORT), "key_file:=" + self.key_file])
+        self.run("sim", ["roslaunch", "paced5g_sim", "sim.launch", "scenario:=" + self.scenario])
+
+
+def fly_scenario1(h, report, flight_s=25.0, settle_s=5.0, profile="default"):
+    """The closed loop through the tunnel and the link emulator, scored like the integration test:
+    drone <-> link emulator (its own namespace) <-> the tunnel Service's endpoint <-> the pods.
+
+    Records edge.bag in the master pod (as `kubectl exec` would), onboard.bag on the drone, the
+    link's counters, then scores with paced5g_sim.report_run. Raises NotReady listing what is
+    missing until every part exists.
     """
     missing = flight_missing(h.devel, h.objs)
     if missing:
         raise NotReady("the closed-loop flight needs: %s" % ", ".join(missing))
-    raise NotReady("every part exists now: the onboard side and scoring of fly_scenario1 are the next step")
+    from paced5g_sim import report_run
+
+    run_dir = os.path.join(h.workdir, "run")
+    os.makedirs(run_dir, exist_ok=True)
+    # The relay binds its edge-side socket to the --listen host: with 0.0.0.0 the kernel gives
+    # edge-bound datagrams the link's pod-network address, which the tunnel pod can answer.
+    link, drone = h.add_link_and_drone()
+    key_file = os.path.join(h.workdir, "drone-tunnel.key")
+    with open(key_file, "wb") as f:
+        f.write(h.secrets["paced5g-tunnel-key"]["tunnel.key"])
+    os.chmod(key_file, 0o600)
+    tip, tport = h.tunnel_endpoint()
+    emu = procs.start(["ip", "netns", "exec", link, os.path.join(m.ROOT, "docker", "ros_entrypoint.sh"),
+                       os.path.join(h.devel, "lib", "paced5g_sim", "link_emulator"), "--profile", profile, "--listen", "0.0.0.0:%d" % LINK_LISTEN_PORT,
+                       "--edge", "%s:%d" % (tip, tport), "--stats-file", os.path.join(run_dir, "link.json")],
+                      h.image_env, os.path.join(h.workdir, "link.log"))
+    h.track(emu)
+    master = h.master_pod()
+    edge_rec = procs.start(master.exec_argv(["/ros_entrypoint.sh", "rosbag", "record", "-O",
+                                             os.path.join(run_dir, "edge.bag")] + EDGE_TOPICS),
+                           master.env(master.container), os.path.join(h.workdir, "edge-record.log"))
+    h.track(edge_rec)
+    onboard = Onboard(h, drone, key_file)
+    onboard.start()
+    board_rec = onboard.run("record", ["rosbag", "record", "-O", os.path.join(run_dir, "onboard.bag")] + ONBOARD_TOPICS)
+    try:
+        # the loop is closed once an edge command reaches the drone (cmd_vel alone may be the
+        # onboard tunnel's zero-thrust unlock; cmd_stamped is only ever an edge command)
+        first = onboard_echo(onboard, "/cmd_stamped", timeout=60.0)
+        report["first_command"] = first
+        time.sleep(flight_s)  # the flight itself: a fixed stretch of simulated mission time
+    finally:
+        for p in (board_rec, edge_rec, emu):
+            procs.stop(p)
+    with open(os.path.join(run_dir, "run.yaml"), "w") as f:
+        f.write("name: netns-scenario1\nscenario: 1\ncompensation: true\nlink_profile: %s\nsettle: %s\n"
+                % (profile, settle_s))
+    rms = report_run.tracking_rms(run_dir)
+    est = report_run.estimation_rms(run_dir)
+    if rms is None:
+        raise HarnessError("no tracking error computable from %s (bags: %s)" % (run_dir, os.listdir(run_dir)))
+    report["tracking_rms_euc"] = rms["euc"]
+    report["tracking"] = {k: rms[k] for k in ("x", "y", "z", "euc", "n")}
+    report["estimation_rms_euc"] = est["euc"] if est else None
+    report["delay"] = report_run.delay_summary(run_dir)
+    report["command_rate"] = report_run.command_rate(run_dir)
+    report["run_dir"] = run_dir
+
+
+def onboard_echo(onboard, topic, timeout):
+    res = subprocess.run(["ip", "netns", "exec", onboard.ns, os.path.join(m.ROOT, "docker", "ros_entrypoint.sh"),
+                          sys.executable, os.path.join(HERE, "graph_check.py"), "echo", topic, "--timeout", str(timeout)],
+                         env=onboard.env, capture_output=True, text=True, timeout=timeout + 30)
+    if res.returncode != 0:
+        raise HarnessError("no %s on the drone within %.0f s: %s\ntunnel: %s\nlink: %s" % (
+            topic, timeout, res.stderr[-800:], tail(os.path.join(onboard.dir, "tunnel.log")),
+            tail(os.path.join(onboard.h.workdir, "link.log"))))
+    return json.loads(res.stdout)
 
 
 def main(argv=None):

@@ -126,4 +126,9 @@ def test_closed_loop_flies_scenario1_through_the_pods(objs, tmp_path):
     with nh.Harness(objs, workdir=str(tmp_path), devel=nh.find_devel(), secrets=nh.new_tunnel_secret()) as h:
         nh.prove_wiring(h, report)
         nh.fly_scenario1(h, report)
-    assert report["tracking_rms_euc"] <= nh.TRACKING_RMS_BOUND, report
+    print("netns flight:", {k: report[k] for k in ("tracking", "estimation_rms_euc", "delay", "command_rate")})
+    assert report["first_command"]["publisher"] == "/udp_tunnel"
+    assert report["command_rate"]["edge"]["mean"] > 25.0, report["command_rate"]  # the MPC runs at 30 Hz
+    assert report["delay"]["link"]["closed_loop"] > 0.02, "the commands went through the emulated link"
+    assert report["estimation_rms_euc"] is not None
+    assert report["tracking_rms_euc"] <= nh.TRACKING_RMS_BOUND, report["tracking"]
