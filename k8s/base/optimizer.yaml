@@ -33,11 +33,39 @@ spec:
         app.kubernetes.io/name: optimizer
         app.kubernetes.io/component: optimizer
     spec:
+      initContainers:
+        # The image's precompiled solver, copied to a writable volume: the cache writes next to
+        # its libraries even on a hit (a temp dir, mtimes), and the root filesystem is read-only.
+        - name: seed-solver-cache
+          image: paced5g-edge
+          imagePullPolicy: IfNotPresent
+          command: ["cp", "-R", "/opt/paced5g/solver-cache/.", "/var/cache/paced5g/solver-cache/"]
+          volumeMounts:
+            - name: solver-cache
+              mountPath: /var/cache/paced5g/solver-cache
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          resources:
+            requests:
+              cpu: 10m
+              memory: 32Mi
+            limits:
+              cpu: 200m
+              memory: 64Mi
       containers:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
           args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
+          env:
+            - name: PACED5G_SOLVER_CACHE
+              value: /var/cache/paced5g/solver-cache
+          volumeMounts:
+            - name: solver-cache
+              mountPath: /var/cache/paced5g/solver-cache
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/optimizer"]
@@ -63,3 +91,7 @@ spec:
             limits:
               cpu: "1"
               memory: 1Gi
+      volumes:
+        - name: solver-cache
+          emptyDir:
+            sizeLimit: 256Mi

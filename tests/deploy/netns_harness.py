@@ -47,6 +47,7 @@ LINK_DRONE_IP = DRONE_NET + ".1"
 DRONE_IP = DRONE_NET + ".2"
 LINK_LISTEN_PORT = 47100
 IMAGE_INSTALL = "/opt/paced5g/install"
+IMAGE_SOLVER_CACHE = "/opt/paced5g/solver-cache"
 CLUSTER_DOMAIN = "svc.cluster.local"
 
 
@@ -184,6 +185,9 @@ class Pod:
         local = m.to_workspace(text)
         if local:
             return local
+        for built, here in self.h.built_paths.items():  # what the image build makes, as this checkout has it
+            if text == built or text.startswith(built + "/"):
+                return here + text[len(built):]
         mounts = dict(self._path_map(container))
         if not mounts:
             return text
@@ -294,6 +298,9 @@ class Harness:
         self.configmaps = {c["metadata"]["name"]: c.get("data", {}) for c in m.of_kind(objs, "ConfigMap")}
         self.secrets = dict(secrets or {})
         self.image_env = self._image_env()
+        # Made by the image build (not COPY'd from the checkout): the checkout's counterparts.
+        self.built_paths = {IMAGE_INSTALL: self.devel, IMAGE_SOLVER_CACHE: self.image_env["PACED5G_SOLVER_CACHE"]}
+        os.makedirs(self.built_paths[IMAGE_SOLVER_CACHE], exist_ok=True)
         self._procs = []
         self._lock = threading.Lock()
         self.net = None

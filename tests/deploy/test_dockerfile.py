@@ -8,8 +8,15 @@ import subprocess
 import manifests as m
 import pytest
 
+# The heavy checks (rosdep, catkin) run once, in the sourced ROS environment, not again in the
+# ROS-free Python 3.8 pass of scripts/run_tests.sh (which unsets CMAKE_PREFIX_PATH).
+needs_ros_env = pytest.mark.skipif(not os.environ.get("CMAKE_PREFIX_PATH"),
+                                   reason="needs the sourced ROS environment (scripts/env.sh)")
+
 # Programs the pods run that come from ROS itself, with the rosdep key that brings them.
 FROM_ROS = {"roscore": "roslaunch"}
+# ...and from every base image (coreutils), with the image-built path they read.
+FROM_BASE = {"cp": "/opt/paced5g/solver-cache"}
 
 
 def _read(rel):
@@ -92,6 +99,10 @@ def test_every_program_a_manifest_runs_is_in_the_image():
         if prog in FROM_ROS:
             assert FROM_ROS[prog] in keys, prog
             continue
+        if prog in FROM_BASE:
+            built = [dest for st, _s, dest, frm in m.copies() if st == "edge" and frm]
+            assert FROM_BASE[prog] in built, "%s reads %s, which the edge image does not have" % (prog, FROM_BASE[prog])
+            continue
         local = m.to_workspace(prog)
         assert local, "%s runs %s, which the image does not COPY" % (d["metadata"]["name"], prog)
         assert os.access(local, os.X_OK), local
@@ -137,6 +148,7 @@ def test_solver_cache_step_names_an_existing_module():
         assert os.path.exists(os.path.join(m.ROOT, "src", cfg[0], "config", cfg[1])), cfg
 
 
+@needs_ros_env
 @pytest.mark.skipif(not os.path.exists("/usr/share/python3-rosdep2/debian.yaml") or os.path.exists("/opt/ros/noetic"),
                     reason="needs Debian 12 with python3-rosdep2 (the debian:bookworm image path)")
 def test_rosdep_resolves_every_key_on_debian12():
@@ -157,6 +169,7 @@ def test_rosdep_resolves_every_key_on_debian12():
         assert not unknown, "no such Debian 12 package: %s" % unknown
 
 
+@needs_ros_env
 @pytest.mark.skipif(shutil.which("catkin_make") is None, reason="needs catkin (ROS) to build the install space")
 def test_install_space_holds_what_the_edge_pods_run(tmp_path):
     step = [s for s in _run_steps("build-edge") if "catkin_install.sh" in s][0]

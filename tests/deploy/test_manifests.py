@@ -114,8 +114,7 @@ def test_ros_environment_points_at_the_master_service(rendered):
             assert m.main_container(master)["args"] == ["roscore", "-p", str(MASTER_PORT)]
             assert env["ROS_IP"]["valueFrom"]["fieldRef"]["fieldPath"] == "status.podIP"
             if d is not master:
-                (init,) = m.pod_spec(d)["initContainers"]
-                assert init["command"][:2] == [m.PROBE, "master"], name
+                (init,) = [c for c in m.pod_spec(d)["initContainers"] if c["command"][:2] == [m.PROBE, "master"]]
                 assert {e["name"]: e.get("value") for e in init["env"]}["ROS_MASTER_URI"] == env["ROS_MASTER_URI"]["value"]
 
 
