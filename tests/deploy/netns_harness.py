@@ -568,6 +568,12 @@ class Onboard:
                                env=self.env, capture_output=True, text=True, timeout=60)
         if probe.returncode != 0:
             raise HarnessError("onboard master: %s" % probe.stderr)
+        if os.path.exists(os.path.join(m.ROOT, "src", "paced5g_sim", "launch", "onboard.launch")):
+            self.run("onboard", ["roslaunch", "paced5g_sim", "onboard.launch", "driver:=sim", "scenario:=" + self.scenario,
+                                 "key_file:=" + self.key_file, "edge_host:=" + LINK_DRONE_IP,
+                                 "edge_port:=%d" % LINK_LISTEN_PORT])
+            return
+        # until onboard.launch: the two launch files it includes
         self.run("tunnel", ["roslaunch", "paced5g_tunnel", "tunnel.launch", "role:=onboard",
                             "peer:=%s:%d" % (LINK_DRONE_IP, LINK_LISTEN_PORT), "key_file:=" + self.key_file])
         self.run("sim", ["roslaunch", "paced5g_sim", "sim.launch", "scenario:=" + self.scenario])
@@ -639,7 +645,8 @@ def onboard_echo(onboard, topic, timeout):
                          env=onboard.env, capture_output=True, text=True, timeout=timeout + 30)
     if res.returncode != 0:
         raise HarnessError("no %s on the drone within %.0f s: %s\ntunnel: %s\nlink: %s" % (
-            topic, timeout, res.stderr[-800:], tail(os.path.join(onboard.dir, "tunnel.log")),
+            topic, timeout, res.stderr[-800:], tail(os.path.join(onboard.dir, "onboard.log")) or
+            tail(os.path.join(onboard.dir, "tunnel.log")),
             tail(os.path.join(onboard.h.workdir, "link.log"))))
     return json.loads(res.stdout)
 

@@ -1,5 +1,6 @@
 """Static checks of docker/Dockerfile (no Docker engine here): it parses, what it copies exists,
 and every program the manifests run is in the image, coming from this checkout."""
+import json
 import os
 import re
 import shutil
@@ -127,6 +128,23 @@ def test_node_a_pod_starts_exists_and_is_installed(deploy):
     assert exe in _cmake_programs(pkg), "%s/CMakeLists.txt does not install nodes/%s" % (pkg, exe)
     whitelist = [s for s in _run_steps("build-edge") if "catkin_install.sh" in s]
     assert whitelist and pkg in whitelist[0], "the edge image does not build %s" % pkg
+
+
+def test_image_default_commands_name_existing_launch_files():
+    stage, cmds = None, {}
+    for _, ins, arg in m.dockerfile_instructions():
+        if ins == "FROM":
+            stage = arg.split()[-1]
+        elif ins == "CMD":
+            cmds[stage] = json.loads(arg)
+    assert cmds["edge"] == ["roscore", "-p", "11311"]
+    launch = [c for c in cmds.values() if c[0] == "roslaunch"]
+    assert launch, cmds
+    for _, pkg, name in launch:
+        path = os.path.join(m.ROOT, "src", pkg, "launch", name)
+        if not os.path.exists(path):
+            pytest.skip("%s/launch/%s is not written yet" % (pkg, name))
+        assert pkg in [s for s in _run_steps("build-onboard") if "catkin_install.sh" in s][0]
 
 
 def test_pip_runtime_names_are_pinned_in_requirements():

@@ -103,7 +103,7 @@ def test_ros_environment_points_at_the_master_service(rendered):
     for objs in rendered.values():
         services = m.by_name(objs, "Service")
         deploys = m.by_name(objs, "Deployment")
-        for name, d in deploys.items():
+        for d in deploys.values():
             env = {e["name"]: e for e in m.main_container(d)["env"]}
             uri = re.match(r"^http://([a-z0-9-]+):(\d+)$", env["ROS_MASTER_URI"]["value"])
             assert uri, env["ROS_MASTER_URI"]
