@@ -71,7 +71,14 @@ def pctl(xs, q):
     return xs[min(len(xs) - 1, int(q * len(xs)))]
 
 
-def bench_node(seconds, warmup=3.0):
+def bench_node(seconds):
+    """One node measurement in a fresh process (rospy can only be initialised once per process)."""
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", str(seconds)],
+                         stdout=subprocess.PIPE, check=True, text=True, timeout=seconds + 120).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def child(seconds, warmup=3.0):
     uri = "http://127.0.0.1:%d" % free_port()
     os.environ["ROS_MASTER_URI"] = uri
     tmp = tempfile.mkdtemp(prefix="bench_sim_")
@@ -127,7 +134,10 @@ def _measure(uri, seconds, warmup, stats_file):
     rospy.Subscriber("obstacle/odometry", Odometry, cb("obstacle"), queue_size=100, tcp_nodelay=True)
     rospy.Subscriber("sim/ground_truth", SimGroundTruth, cb("gt"), queue_size=500, tcp_nodelay=True)
     pub = rospy.Publisher("cmd_vel", Twist, queue_size=10)
+    end = time.monotonic() + 30.0
     while pub.get_num_connections() == 0:
+        if time.monotonic() > end:
+            raise RuntimeError("crazyflie_sim never subscribed to cmd_vel")
         time.sleep(0.05)
     mass, g = rospy.get_param("crazyflie_sim/physics/mass"), rospy.get_param("crazyflie_sim/physics/gravity")
     hover = Twist()
@@ -170,7 +180,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--child", type=float, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(child(args.child)))
+        return 0
     print("crazyflie_sim benchmark, load %s" % " ".join("%.2f" % x for x in os.getloadavg()))
     print("| run | core step [us] | core CPU at real time | node CPU (target < 25 %) | odometry Hz (uav / obstacle) "
           "| ground truth Hz | odom receive interval std / p99 |dt - 10 ms| [ms] | stamp interval std [ms] "

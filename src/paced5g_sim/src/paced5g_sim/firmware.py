@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from paced5g_sim import physics
+from paced5g_sim.params import from_mapping
 from paced5g_tunnel.crazyflie_cmd import pwm_to_motor_thrust
 
 MIN_THRUST = 1000      # below this the legacy commander stops the motors
@@ -36,16 +37,7 @@ class FirmwareParams:
 
     @classmethod
     def from_dict(cls, d):
-        d = dict(d or {})
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError("firmware: unknown parameter(s) %s" % sorted(unknown))
-        for k in ("rate_kp", "rate_ki"):
-            if k in d:
-                d[k] = tuple(float(v) for v in d[k])
-                if len(d[k]) != 3:
-                    raise ValueError("firmware.%s needs 3 entries (roll, pitch, yaw)" % k)
-        p = cls(**{k: (v if k in ("rate_kp", "rate_ki") else float(v)) for k, v in d.items()})
+        p = from_mapping(cls, d, "firmware")
         if not (p.rate > 0 and p.level_timeout > 0 and p.cutoff_timeout > p.level_timeout):
             raise ValueError("firmware: need rate > 0 and 0 < level_timeout < cutoff_timeout: %r" % (p,))
         return p

@@ -311,7 +311,7 @@ class Running:
 
 class ChannelStats:
     COUNTERS = ("received", "delivered", "dropped_loss", "dropped_outage", "dropped_no_peer", "dropped_send_error",
-                "duplicated", "reordered")
+                "duplicated", "reordered", "delayed", "held_in_order")
 
     def __init__(self, histogram=None):
         h = dict(DEFAULT_HISTOGRAM, **(histogram or {}))
@@ -378,8 +378,9 @@ class Channel:
                 st["dropped_loss"] += 1
                 return []
             dep = t + d
-            if not self.reorder:
-                dep = max(dep, self._last_departure)
+            if not self.reorder and dep < self._last_departure:
+                dep = self._last_departure     # FIFO: wait behind the one before
+                st["held_in_order"] += 1
             if self.outages.active(dep):
                 st["dropped_outage"] += 1
                 continue
@@ -393,6 +394,8 @@ class Channel:
         """A copy entered at ``t_in``, due at ``t_due``, actually left at ``t_out``."""
         s = self.stats
         s.c["delivered"] += 1
+        if t_due > t_in:
+            s.c["delayed"] += 1
         if seq < self._max_seq_out:
             s.c["reordered"] += 1
         self._max_seq_out = max(self._max_seq_out, seq)

@@ -10,6 +10,8 @@ import math
 import random
 from dataclasses import dataclass
 
+from paced5g_sim.params import from_mapping
+
 
 @dataclass
 class MocapParams:
@@ -21,11 +23,7 @@ class MocapParams:
 
     @classmethod
     def from_dict(cls, d):
-        d = dict(d or {})
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError("mocap: unknown parameter(s) %s" % sorted(unknown))
-        p = cls(**{k: (int(v) if k == "seed" else float(v)) for k, v in d.items()})
+        p = from_mapping(cls, d, "mocap")
         if not (p.rate > 0 and p.position_noise >= 0 and p.orientation_noise >= 0 and p.velocity_cutoff > 0):
             raise ValueError("mocap: need rate > 0, noise >= 0, velocity_cutoff > 0: %r" % (p,))
         return p

@@ -30,6 +30,7 @@ State (a flat list of 17 floats, plain Python for speed: numpy costs ~1 us per c
 import math
 from dataclasses import dataclass
 
+from paced5g_sim.params import from_mapping
 from paced5g_tunnel.crazyflie_cmd import PWM_MAX, pwm_to_motor_thrust
 
 IP, IV, IQ, IW, IR = 0, 3, 6, 10, 13
@@ -55,15 +56,7 @@ class QuadParams:
     @classmethod
     def from_dict(cls, d):
         """Build from the ``physics`` mapping of config/crazyflie.yaml; unknown keys are an error."""
-        d = dict(d or {})
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError("physics: unknown parameter(s) %s" % sorted(unknown))
-        if "inertia" in d:
-            d["inertia"] = tuple(float(v) for v in d["inertia"])
-            if len(d["inertia"]) != 3:
-                raise ValueError("physics.inertia needs 3 entries (Ixx, Iyy, Izz)")
-        p = cls(**{k: (v if k == "inertia" else float(v)) for k, v in d.items()})
+        p = from_mapping(cls, d, "physics")
         positive = ("mass", "arm_length", "motor_constant", "motor_tau_up", "motor_tau_down")
         if not all(getattr(p, k) > 0 for k in positive) or not all(i > 0 for i in p.inertia):
             raise ValueError("physics: %s and inertia must be positive: %r" % (", ".join(positive), p))

@@ -137,6 +137,8 @@ def test_reordering_follows_the_drawn_delays():
     out = ch.simulate(arrivals)
     assert ch.stats.c["reordered"] == 0 and [s for _, s, _ in out] == list(range(len(arrivals)))
     assert all(dep >= t for dep, _, t in out)
+    held = sum(1 for (a, _, _), (b, _, _) in zip(out, out[1:]) if b == a)
+    assert ch.stats.c["held_in_order"] == held > 100 and ch.stats.c["delayed"] == len(out)
 
 
 def test_outages_drop_everything_in_their_window():

@@ -158,3 +158,13 @@ def test_attitude_step_is_first_order_with_tau_near_0p2_and_unit_gain(axis):
 def test_a_much_slower_attitude_gain_is_caught_by_the_step_test():
     tau, _ = fit_first_order(attitude_step("roll", kp=2.0), math.radians(5.0))
     assert tau > 0.24   # the bound above is not vacuous
+
+
+@pytest.mark.parametrize("section, d", [("physics", {"mass": 0.03, "masss": 1}), ("physics", {"inertia": [1e-5, 1e-5]}),
+                                        ("physics", {"mass": -1}), ("firmware", {"rate_kp": [1, 2]}),
+                                        ("firmware", {"level_timeout": 3.0}), ("mocap", {"rate": 0})])
+def test_bad_parameters_are_clear_errors(section, d):
+    from paced5g_sim.sim import SimConfig
+
+    with pytest.raises(ValueError, match=section):
+        SimConfig.from_dict({section: d})
