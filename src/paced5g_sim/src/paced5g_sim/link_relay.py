@@ -253,7 +253,10 @@ def main(argv=None, on_stats=None):
         if args.stats_file:
             write_json_atomic(args.stats_file, st)
         if on_stats is not None:
-            on_stats(st)
+            try:
+                on_stats(st)
+            except Exception as e:  # noqa: BLE001 - publishing stats must never stop the link
+                print("link_emulator: stats callback failed: %r" % (e,), file=sys.stderr, flush=True)
 
     def on_idle(now, slack):
         # write in a gap of > 3 ms between departures, or anyway once a period late

@@ -68,7 +68,9 @@ def link_stats_msg(stamp, direction, profile, s):
     msg.direction, msg.profile = direction, profile
     for k in ("received", "delivered", "dropped_loss", "dropped_outage", "duplicated", "reordered"):
         setattr(msg, k, int(s[k]))
-    msg.delay_mean, msg.delay_std = float(s["delay_mean"]), float(s["delay_std"])
+    nan = float("nan")      # no datagram delivered yet
+    msg.delay_mean = nan if s["delay_mean"] is None else float(s["delay_mean"])
+    msg.delay_std = nan if s["delay_std"] is None else float(s["delay_std"])
     msg.histogram_edges = [float(e) for e in s["histogram_edges"]]
     msg.histogram_counts = [int(c) for c in s["histogram_counts"]]
     return msg

@@ -1,5 +1,6 @@
 """The interface conventions of the simulator's messages (docs/interfaces.md)."""
 import io
+import math
 
 import pytest
 
@@ -39,5 +40,7 @@ def test_ground_truth_and_link_stats_messages_serialise():
     ch.simulate([0.0, 0.01])
     ls = ros_msgs.link_stats_msg(genpy.Time(4), "up", "default", ch.stats.as_dict())
     assert (ls.delivered, ls.delay_mean, len(ls.histogram_edges)) == (2, pytest.approx(0.02), 151)
-    for m in (gt, ls):
+    empty = ros_msgs.link_stats_msg(genpy.Time(4), "down", "default", Channel({}).stats.as_dict())
+    assert empty.delivered == 0 and math.isnan(empty.delay_mean)
+    for m in (gt, ls, empty):
         m.serialize(io.BytesIO())
