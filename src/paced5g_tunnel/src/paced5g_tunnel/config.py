@@ -29,6 +29,9 @@ class TopicSpec:
     rate_limit: float = 0.0     # [messages/s], 0: none (applied where the message enters the tunnel or leaves it)
     latest_only: bool = False   # "in": never publish a message older than one already published
     subscribe: bool = True      # "out": False if the node itself feeds it (the onboard cmd_old loop-back)
+    direct_publish: bool = False  # "in": publish synchronously from the receive thread (no rospy queue
+                                  # thread: less CPU and latency; but a subscriber that stops reading
+                                  # stalls the whole receive path once its TCP buffer is full)
     md5: str = ""               # ROS message md5sum, filled in by the node when it loads the class
 
     def flow(self, role):
@@ -140,6 +143,7 @@ def parse_topics(items, role):
         t.rate_limit = float(t.rate_limit)
         t.latest_only = _as_bool(t.latest_only, "latest_only")
         t.subscribe = _as_bool(t.subscribe, "subscribe")
+        t.direct_publish = _as_bool(t.direct_publish, "direct_publish")
         ids.add(t.id)
         names.add(t.name)
         topics.append(t)

@@ -61,6 +61,8 @@ def with_(role, **over):
     (with_("edge", topics=[{"id": 1, "name": "a", "type": "String", "direction": "out"}]), "type"),
     (with_("edge", topics=[{"id": 1, "name": "a", "type": "std_msgs/String", "direction": "up"}]), "direction"),
     (with_("edge", topics=[{"id": 1, "name": "a", "type": "std_msgs/String", "direction": "in", "x": 1}]), "x"),
+    (with_("edge", topics=[{"id": 1, "name": "a", "type": "std_msgs/String", "direction": "in",
+                            "direct_publish": "maybe"}]), "direct_publish"),
     (with_("onboard", loopback_topic="uav/odometry"), "loopback_topic"),
     (with_("onboard", command_topic="cmd_old"), "command_topic"),
 ])
