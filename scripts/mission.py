@@ -1,54 +1,66 @@
-"""Mission runner (placeholder until the simulator, tunnel and system land).
+"""The main job: the paper's two scenarios over the emulated 5G link, then the report.
 
-Runs what exists: a private ROS master, the trajectory generator, a rosbag recording, and a
-report of the recorded reference. The full mission replaces the body of ``main``.
+Runs scenario 1 with and without the estimator and scenario 2 (ball thrown twice) at the
+default link profile, then scenario 1 both ways at the other profiles (unless --quick), and
+writes the report from the bags. Progress is printed while it runs; the last line printed is
+the report's path.
 """
 import argparse
 import os
 import subprocess
 import sys
+import time
 
-import rosbag
+from paced5g_sim.mission import RunSpec, run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OTHER_PROFILES = ("sa_edge", "nsa_commercial", "cloud")
+
+
+def plan(args):
+    runs = [RunSpec("s1_estimator", "scenario1", True, args.predictor, args.profile, args.solver, args.shape),
+            RunSpec("s1_no_estimator", "scenario1", False, args.predictor, args.profile, args.solver, args.shape),
+            RunSpec("s2_obstacle", "scenario2", True, args.predictor, args.profile, args.solver, args.shape)]
+    if not args.quick:
+        for prof in OTHER_PROFILES:
+            for comp in (True, False):
+                runs.append(RunSpec("profile_%s_%s" % (prof, "estimator" if comp else "no_estimator"),
+                                    "scenario1", comp, args.predictor, prof, args.solver, args.shape))
+    return runs
+
+
+def ensure_key(path):
+    if not os.path.exists(path):
+        subprocess.run([sys.executable, "-m", "paced5g_tunnel.keyfile", path], check=True)
+    return path
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default=os.path.join(ROOT, "results", "mission"))
-    ap.add_argument("--duration", type=float, default=3.0)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", help="output directory (default results/mission/<date-time>)")
+    ap.add_argument("--quick", action="store_true", help="only the three default-profile runs")
+    ap.add_argument("--profile", default="default", help="link profile of the main runs")
+    ap.add_argument("--predictor", default="rollout", choices=("rollout", "paper"))
+    ap.add_argument("--solver", default="", help="optimizer solver (default: optimizer.yaml's)")
+    ap.add_argument("--shape", default="fast_circle", help="reference shape (paper: circle, 125 s a lap)")
+    ap.add_argument("--only", nargs="*", help="run only these run names")
     args = ap.parse_args()
-    os.makedirs(args.out, exist_ok=True)
-    env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:11399")
-    bag = os.path.join(args.out, "reference.bag")
-    master = subprocess.Popen(["roscore", "-p", "11399"], env=env, stdout=subprocess.DEVNULL)
-    procs = [master]
-    try:
-        subprocess.run(["python", "-c", "import rosgraph,time\nwhile not rosgraph.is_master_online(): time.sleep(0.1)"],
-                       env=env, check=True, timeout=30)
-        procs.append(subprocess.Popen(["rosparam", "load", os.path.join(ROOT, "src/paced5g_control/config/trajectory.yaml")], env=env))
-        procs[-1].wait()
-        procs.append(subprocess.Popen([os.path.join(ROOT, "src/paced5g_control/nodes/trajectory_generator")], env=env))
-        rec = subprocess.Popen(["rosbag", "record", "-O", bag, "--duration=%g" % args.duration, "/reference"],
-                               env=env, stdout=subprocess.DEVNULL)
-        print("[mission] recording %.0f s of /reference ..." % args.duration, flush=True)
-        rec.wait(timeout=args.duration + 30)
-    finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-                p.wait(timeout=10)
-    n = 0
-    with rosbag.Bag(bag) as b:
-        for _, msg, _ in b.read_messages(topics=["/reference"]):
-            n += 1
-            last = msg
-    report = os.path.join(args.out, "report.md")
-    with open(report, "w") as f:
-        f.write("# PACED-5G mission report (placeholder)\n\n")
-        f.write("Recorded %d reference horizons of %d points (shape %s) in %s.\n" % (n, len(last.points), last.shape, bag))
-    print(report)
-    return 0 if n > 0 else 1
+    out = args.out or os.path.join(ROOT, "results", "mission", time.strftime("%Y%m%d-%H%M%S"))
+    os.makedirs(out, exist_ok=True)
+    key = ensure_key(os.path.join(ROOT, ".paced5g", "tunnel_demo.key"))
+    runs = [r for r in plan(args) if not args.only or r.name in args.only]
+    run_dirs = []
+    for i, spec in enumerate(runs, 1):
+        print("[mission] run %d/%d: %s (%s, estimator %s, link %s)" % (
+            i, len(runs), spec.name, spec.scenario, "on" if spec.compensation else "off", spec.link_profile), flush=True)
+        d = os.path.join(out, spec.name)
+        run(spec, d, key, log=lambda s: print(s, flush=True))
+        run_dirs.append(d)
+    print("[mission] writing the report", flush=True)
+    rep = os.path.join(out, "report")
+    subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "report.py")] + run_dirs + ["--out", rep], check=True)
+    print(os.path.join(rep, "report.md"))
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,21 @@
+<launch>
+  <!-- The edge graph (paper Sec. III): the four control pods plus the edge tunnel endpoint.
+       The ROS master, the sixth pod, is started separately (roscore, or its own pod).
+       roslaunch paced5g_control edge.launch key_file:=/path/tunnel.key [compensation:=false] -->
+  <arg name="predictor" default=""/>     <!-- rollout | paper | none -->
+  <arg name="compensation" default=""/>  <!-- false: the paper's "without estimator" -->
+  <arg name="solver" default=""/>        <!-- rti_hpipm | ipopt | panoc -->
+  <arg name="shape" default=""/>         <!-- reference shape -->
+  <arg name="hold" default=""/>          <!-- take-off hold [s] -->
+  <arg name="cache_dir" default=""/>     <!-- compiled-solver cache -->
+  <arg name="key_file" default=""/>      <!-- tunnel pre-shared key; empty: tunnel config/env -->
+  <arg name="tunnel_listen" default=""/> <!-- host:port the edge tunnel binds; empty: config/edge.yaml -->
+
+  <include file="$(find paced5g_control)/launch/control.launch" pass_all_args="true"/>
+  <include file="$(find paced5g_tunnel)/launch/tunnel.launch">
+    <arg name="role" value="edge"/>
+    <arg name="key_file" value="$(arg key_file)"/>
+    <arg name="listen" value="$(arg tunnel_listen)"/>
+    <arg name="required" value="true"/>
+  </include>
+</launch>

@@ -1,0 +1,35 @@
+<launch>
+  <!-- The onboard graph (the drone's PC): the onboard tunnel endpoint plus either the
+       simulated Crazyflie with its motion capture and thrown ball (driver:=sim) or the real
+       crazyflie_ros driver (driver:=crazyflie; sources in catkin_ws.repos).
+       roslaunch paced5g_sim onboard.launch key_file:=/path/tunnel.key edge_host:=EDGE edge_port:=47000 -->
+  <arg name="driver" default="sim"/>             <!-- sim | crazyflie -->
+  <arg name="scenario" default="scenario1"/>     <!-- config/scenarios/<scenario>.yaml (sim only) -->
+  <arg name="key_file" default=""/>
+  <arg name="edge_host" default="127.0.0.1"/>    <!-- the edge's (or the link emulator's) address -->
+  <arg name="edge_port" default="47100"/>
+  <arg name="uri" default="radio://0/80/2M"/>    <!-- Crazyflie radio URI (driver:=crazyflie) -->
+
+  <include file="$(find paced5g_tunnel)/launch/tunnel.launch">
+    <arg name="role" value="onboard"/>
+    <arg name="key_file" value="$(arg key_file)"/>
+    <arg name="peer" value="$(arg edge_host):$(arg edge_port)"/>
+    <arg name="required" value="true"/>
+  </include>
+
+  <include if="$(eval driver == 'sim')" file="$(find paced5g_sim)/launch/sim.launch">
+    <arg name="scenario" value="$(arg scenario)"/>
+  </include>
+
+  <!-- Real flight: crazyflie_ros subscribes <tf_prefix>/cmd_vel; with an empty prefix that is
+       our cmd_vel. Odometry must come from a motion-capture bridge publishing nav_msgs/Odometry
+       on uav/odometry (velocity in the world frame; see docs/interfaces.md). -->
+  <group if="$(eval driver == 'crazyflie')">
+    <include file="$(find crazyflie_driver)/launch/crazyflie_server.launch"/>
+    <node pkg="crazyflie_driver" type="crazyflie_add" name="crazyflie_add" output="screen">
+      <param name="uri" value="$(arg uri)"/>
+      <param name="tf_prefix" value=""/>
+      <param name="enable_logging" value="false"/>
+    </node>
+  </group>
+</launch>

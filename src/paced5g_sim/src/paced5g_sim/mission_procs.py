@@ -1,0 +1,89 @@
+"""Starting and stopping the processes of a simulated mission (ROS-free).
+
+Every process gets its own session (process group), so stopping it also stops what it
+spawned (roslaunch's children, roscore's rosmaster and rosout). Stopping is SIGINT first
+(rosbag closes its bag cleanly on SIGINT), then SIGTERM, then SIGKILL, each with a timeout.
+"""
+import os
+import signal
+import socket
+import subprocess
+import time
+
+
+def free_port(kind=socket.SOCK_STREAM):
+    """A port the kernel says is free on 127.0.0.1 now (TCP by default, UDP with SOCK_DGRAM)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(predicate, timeout, what, interval=0.05):
+    """Poll ``predicate`` until it is true; raise TimeoutError naming ``what`` otherwise."""
+    deadline = time.monotonic() + timeout
+    while True:
+        if predicate():
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError("timed out after %.0f s waiting for %s" % (timeout, what))
+        time.sleep(interval)
+
+
+class ProcessGroup:
+    """A set of named child processes stopped together, newest first."""
+
+    def __init__(self, log_dir):
+        self.log_dir = log_dir
+        self.procs = []  # (name, Popen, log file)
+        os.makedirs(log_dir, exist_ok=True)
+
+    def start(self, name, argv, env=None):
+        log = open(os.path.join(self.log_dir, name + ".log"), "wb")
+        proc = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        self.procs.append((name, proc, log))
+        return proc
+
+    def dead(self):
+        """Names and exit codes of processes that ended on their own."""
+        return [(n, p.returncode) for n, p, _ in self.procs if p.poll() is not None]
+
+    def stop(self, name):
+        for i, (n, p, log) in enumerate(self.procs):
+            if n == name:
+                _stop(p)
+                log.close()
+                del self.procs[i]
+                return p.returncode
+        raise KeyError(name)
+
+    def stop_all(self):
+        while self.procs:
+            self.stop(self.procs[-1][0])
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop_all()
+
+
+def _stop(proc, timeouts=(8.0, 5.0, 5.0)):
+    for sig, timeout in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), timeouts):
+        if proc.poll() is not None:
+            break
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            continue
+    # reap stragglers of the group (children that ignored the signal)
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    if proc.poll() is None:
+        proc.wait(timeout=5.0)
