@@ -197,7 +197,7 @@ def run(cfg, model=None, optimizer=None):
     odom_every = max(1, int(round(1.0 / (cfg.odom_rate * dt))))
     next_tick = 0.0
     truth_t, truth_p = [], []
-    log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve")}
+    log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve", "cpu")}
     preds = []                      # (target time, predicted position)
     worst_pen, min_dist, diverged = 0.0, math.inf, False
     safe = ncfg.r_s + ncfg.r_d
@@ -238,6 +238,7 @@ def run(cfg, model=None, optimizer=None):
                 res = optimizer.solve(req)
                 solve = res.solve_time
                 log["solve"].append(solve)
+                log["cpu"].append(res.cpu_time)
             u = None
             if req is not None or info["send"]:
                 u, mode, seq = core.finish(res)
@@ -308,6 +309,7 @@ def _result(cfg, ncfg, log, truth_t, truth_p, preds, worst_pen, min_dist, diverg
         "solve_p50": pct(50), "solve_p95": pct(95), "solve_p99": pct(99),
         "solve_max": float(solve.max()) if solve.size else math.nan,
         "solves": int(solve.size),
+        "cpu_p50": float(np.median(log["cpu"])) if log["cpu"] else math.nan,
         "failures": int(np.sum((modes != MODE_OPTIMAL) & (modes != MODE_UNCOMPENSATED))),
         "true_penetration": float(max(0.0, worst_pen)),
         "min_obstacle_distance": float(min_dist),

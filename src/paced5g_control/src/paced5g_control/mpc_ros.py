@@ -162,6 +162,6 @@ def result_from_response(r):
     pos = np.array([_xyz(p) for p in d.predicted_positions], dtype=float).reshape(-1, 3) \
         if d.predicted_positions else None
     return MpcResult(np.array([c.thrust, c.roll, c.pitch], dtype=float), int(c.mode), d.solver, d.status,
-                     bool(d.success), int(d.iterations), float(d.solve_time), float(d.cost),
+                     bool(d.success), int(d.iterations), float(d.solve_time), 0.0, float(d.cost),
                      float(d.obstacle_violation), float(d.min_obstacle_distance), pos, plan,
                      counters=collections.OrderedDict(zip(d.counter_names, d.counter_values)))

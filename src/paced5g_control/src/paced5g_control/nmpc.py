@@ -295,6 +295,7 @@ class NmpcProblem:
         self.nw = self.w.shape[0]
         self.stage = NZ + NV if self.ms else NV             # decision variables per stage
         self.stage_g = NZ + NG_STAGE if self.ms else NG_STAGE  # constraints per stage
+        self._lbw, self._ubw = self._bound_templates()
 
     def unpack_params_sym(self, P):
         N = self.N
@@ -317,8 +318,7 @@ class NmpcProblem:
                  np.asarray(obs_path, float).reshape(N + 1, 3).reshape(-1), [1.0 if obs_active else 0.0]]
         return np.concatenate(parts)
 
-    def bounds(self, x0, u_prev):
-        """lbw, ubw: inputs in their bounds, slack >= 0, z_0 = [x0, u_prev] (multiple shooting)."""
+    def _bound_templates(self):
         c = self.cfg
         lo = np.full(self.nw, -np.inf)
         hi = np.full(self.nw, np.inf)
@@ -327,9 +327,14 @@ class NmpcProblem:
             i = k * self.stage + off
             lo[i:i + NU], hi[i:i + NU] = c.u_min, c.u_max
             lo[i + NU] = 0.0
+        return lo, hi
+
+    def bounds(self, x0, u_prev):
+        """lbw, ubw: inputs in their bounds, slack >= 0, z_0 = [x0, u_prev] (multiple shooting)."""
+        lo, hi = self._lbw.copy(), self._ubw.copy()
         if self.ms:
-            z0 = np.concatenate([np.asarray(x0, float).reshape(NX), np.asarray(u_prev, float).reshape(NU)])
-            lo[:NZ] = hi[:NZ] = z0
+            lo[:NX] = hi[:NX] = np.asarray(x0, float).reshape(NX)
+            lo[NX:NZ] = hi[NX:NZ] = np.asarray(u_prev, float).reshape(NU)
         return lo, hi
 
     def split(self, w):

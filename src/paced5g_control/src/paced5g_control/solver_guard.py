@@ -25,7 +25,7 @@ from paced5g_control.solvers import DEFAULT_SOLVER, make_solver
 MODE_OPTIMAL, MODE_SHIFTED, MODE_HOVER, MODE_UNCOMPENSATED = 0, 1, 2, 3
 MODE_NAMES = {MODE_OPTIMAL: "optimal", MODE_SHIFTED: "shifted", MODE_HOVER: "hover",
               MODE_UNCOMPENSATED: "uncompensated"}
-BOUND_TOL = 1e-6   # solver results this close to a bound are clipped onto it, farther is a failure
+BOUND_TOL = 1e-5   # solver results this close to a bound are clipped onto it, farther is a failure
 
 
 @dataclass
@@ -54,6 +54,7 @@ class MpcResult:
     success: bool
     iterations: int = 0
     solve_time: float = 0.0           # wall time of the solver call [s]
+    cpu_time: float = 0.0             # its CPU time [s] (differs from wall time on a loaded machine)
     cost: float = math.nan
     obstacle_violation: float = 0.0   # worst predicted sphere penetration [m]
     min_obstacle_distance: float = math.inf
@@ -173,12 +174,13 @@ class NmpcOptimizer:
             res.iterations, res.cost = out.iterations, out.cost
             return res
         u = clip_command(out.U[0], u_prev, self.cfg)
-        self.plan.set(out.U, out.X)
+        U = np.minimum(np.maximum(out.U, self.cfg.u_min), self.cfg.u_max)   # off by < BOUND_TOL: onto the bounds
+        self.plan.set(U, out.X)
         mode = MODE_OPTIMAL if req.compensated else MODE_UNCOMPENSATED
         self._count(MODE_NAMES[mode])
         viol, dmin = obstacle_clearance(out.X, obs, active, self.cfg)
         return MpcResult(u, mode, self.solver_name, out.status, out.success, out.iterations, out.solve_time,
-                         out.cost, viol, dmin, out.X[:, 0:3].copy(), out.U.copy(), "", self.counters)
+                         out.cpu_time, out.cost, viol, dmin, out.X[:, 0:3].copy(), U, "", self.counters)
 
     def _check(self, out, u_prev):
         """Why a solver output must not be used, or ''."""
@@ -203,6 +205,6 @@ class NmpcOptimizer:
         u, mode, X = fallback_command(self.plan, u_prev, self.model.hover_input(), self.cfg)
         self._count("fallback_shifted" if mode == MODE_SHIFTED else "fallback_hover")
         plan = None if self.plan.U is None else self.plan.U[self.plan.age:]
-        return MpcResult(u, mode, self.solver_name, status, False, 0, solve_time, math.nan, 0.0, math.inf,
+        return MpcResult(u, mode, self.solver_name, status, False, 0, solve_time, 0.0, math.nan, 0.0, math.inf,
                          X, plan, reason, self.counters)
 

@@ -41,6 +41,7 @@ class SolveOutput:
     iterations: int
     cost: float
     solve_time: float      # wall time of the call [s]
+    cpu_time: float = 0.0  # CPU time of the calling thread during the call [s] (wall minus waiting)
 
 
 class Backend:
@@ -48,6 +49,7 @@ class Backend:
 
     name = "base"
     transcription = "multiple_shooting"
+    CODEGEN_OPTIONS = ()   # options that change the generated code (the rest are run-time settings)
 
     def __init__(self, cfg, model, options=None, cache=None):
         cfg = NmpcConfig(**cfg.to_dict())
@@ -63,9 +65,12 @@ class Backend:
         self._lam_x = None
 
     def description(self):
-        """Everything the compiled code depends on (for the cache key)."""
+        """Everything the compiled code depends on (for the cache key): the whole problem, every
+        model parameter, the options that enter the generated code. Run-time solver settings
+        (tolerances, iteration limits) are left out: changing them needs no recompilation."""
         return {"solver": self.name, "nmpc": self.cfg.to_dict(), "model": vars(self.model),
-                "options": self.options, "formulation": 1}
+                "options": {k: self.options[k] for k in self.CODEGEN_OPTIONS if k in self.options},
+                "formulation": 1}
 
     def reset(self):
         """Forget the warm start (e.g. after a jump of the reference or the state)."""
@@ -77,9 +82,9 @@ class Backend:
         w0 = pr.guess(x0, u_prev) if self._w is None else pr.shift(self._w, x0, u_prev)
         lbw, ubw = pr.bounds(x0, u_prev)
         w0 = np.minimum(np.maximum(w0, lbw), ubw)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         w, status, success, iters, cost = self._solve(w0, params, lbw, ubw)
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.thread_time() - c0
         w = np.asarray(w, dtype=float).reshape(-1)
         finite = bool(np.all(np.isfinite(w)))
         if finite:
@@ -90,7 +95,7 @@ class Backend:
             success = False
             status = "non_finite:" + status
         X, U, S = pr.trajectory(w, x0, u_prev)
-        return SolveOutput(X, U, S, status, bool(success), int(iters), float(cost), dt)
+        return SolveOutput(X, U, S, status, bool(success), int(iters), float(cost), dt, cpu)
 
     def _solve(self, w0, params, lbw, ubw):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -100,6 +105,7 @@ class RtiHpipm(Backend):
     """Gauss-Newton SQP with HPIPM; one iteration per call by default (real-time iteration)."""
 
     name = "rti_hpipm"
+    CODEGEN_OPTIONS = ("regularisation",)
 
     def __init__(self, cfg, model, options=None, cache=None):
         super().__init__(cfg, model, options, cache)
@@ -113,7 +119,10 @@ class RtiHpipm(Backend):
         A = ca.jacobian(pr.g, pr.w)
         qp_data = ca.Function("p5_qp_data", [pr.w, pr.P], [H, grad, A, pr.g, pr.f])
         self._qp_data = self._compiled([qp_data]) if self.codegen else qp_data
-        hpipm = {"mode": "speed_abs", "iter_max": 50}
+        # residual tolerances 1e-6 instead of speed_abs' 1e-8: ~15 % fewer IPM iterations, and
+        # a real-time iteration's QP need not be solved more exactly than its linearisation is good
+        hpipm = {"mode": "speed_abs", "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
+                 "res_m_max": 1e-6}
         hpipm.update(self.options.get("hpipm", {}))
         self._qp = ca.conic("p5_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()},
                             {"error_on_fail": False, "hpipm": hpipm})
@@ -232,7 +241,7 @@ class Panoc(_Nlpsol):
         al = {"alm": {"tolerance": 1e-4, "dual_tolerance": 1e-4, "max_iter": 50, "print_interval": 0,
                       "initial_penalty": 1e3},
               "panoc": {"max_iter": 500, "print_interval": 0},
-              "lbfgs": {"memory": 10}}
+              "lbfgs": {"memory": 20}}
         for k, v in self.options.get("alpaqa", {}).items():
             al.setdefault(k, {}).update(v)
         return {"print_time": False, "alpaqa": al}

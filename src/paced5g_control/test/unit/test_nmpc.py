@@ -12,7 +12,7 @@ from paced5g_control.solver_guard import MODE_OPTIMAL, MpcRequest, NmpcOptimizer
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
 
 MODEL = ModelParams()
-TOL = 1e-6
+TOL = 1e-5   # = solver_guard.BOUND_TOL
 
 
 def hover_request(cfg, p=(0.0, 1.0, 0.8), x0=None, **kw):

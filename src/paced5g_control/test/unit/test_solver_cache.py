@@ -34,11 +34,14 @@ def test_key_changes_with_every_problem_parameter():
     keys.append(key_of(SMALL, ModelParams(mass=0.03)))
     keys.append(key_of(SMALL, ModelParams(drag=(0.2, 0.23, 0.1))))
     keys.append(key_of(SMALL, solver="ipopt"))
-    keys.append(key_of(SMALL, options={"iterations": 2}))
+    keys.append(key_of(SMALL, options={"regularisation": 1e-6}))
     keys.append(key_of(SMALL, cache=SolverCache("/nonexistent", flags=("-O2",))))
     assert base not in keys and len(set(keys)) == len(keys)
     c = SolverCache("/nonexistent")
     assert c.key("a", {"x": 1}) != c.key("b", {"x": 1})               # the generated code counts too
+    # run-time settings do not force a recompilation
+    assert key_of(SMALL, options={"iterations": 3, "hpipm": {"iter_max": 20}}) == base
+    assert key_of(SMALL, solver="ipopt", options={"ipopt": {"tol": 1e-3}}) == key_of(SMALL, solver="ipopt")
 
 
 @needs_gcc

@@ -1,0 +1,99 @@
+"""Solvers side by side on one closed loop: the model as plant, the fast circle, a ball thrown
+through the reference, the paper's 67 ms loop delay compensated by the rollout predictor.
+
+Every solver flies the same flight in this one process (in turn, --rounds times, interleaved,
+so that load from other processes on a shared machine hits them alike). Prints per solver:
+solve wall time p50/p95/p99/max and CPU-time p50 [ms], failures (steps not solved optimally:
+fallback commands sent), closed-loop RMS tracking error, the true closest approach to the ball
+and the worst true penetration of the safety sphere r_s + r_d, the worst penetration the
+solver itself predicted, and the excess over the input and rate bounds; then the targets.
+
+    python src/paced5g_control/bench/bench_solvers.py [--solvers panoc,ipopt,rti_hpipm] [--duration 20]
+
+IPOPT and the RTI use generated, compiled code (cached: the first run compiles for ~1 min);
+PANOC is interpreted (see paced5g_control.solvers).
+"""
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from paced5g_control.closed_loop import LoopConfig, run
+from paced5g_control.model import ModelParams
+from paced5g_control.nmpc import NmpcConfig
+from paced5g_control.solver_guard import NmpcOptimizer
+from paced5g_control.solvers import DEFAULT_SOLVER
+
+CROSSING = {"t_cross": 12.0, "offset": [1.5, 0.0, -0.2], "lead_time": 0.8}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--solvers", default="panoc,ipopt," + DEFAULT_SOLVER)
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--delay", type=float, default=0.067, help="closed-loop delay [s], split evenly up/down")
+    ap.add_argument("--rounds", type=int, default=1, help="fly each solver this many times, interleaved")
+    ap.add_argument("--no-codegen", action="store_true", help="interpret everything (no compiler)")
+    args = ap.parse_args(argv)
+    names = [s for s in args.solvers.split(",") if s]
+    model, ncfg = ModelParams(), NmpcConfig()
+    opts = {"codegen": not args.no_codegen}
+    print("# bench_solvers: %s, load average %s, %d CPUs, N=%d, Ts=%.4f s, delay %.0f ms, %.0f s flight, "
+          "ball through the reference at t=%.0f s" % (platform.node(), " ".join("%.2f" % a for a in os.getloadavg()),
+                                                       os.cpu_count(), ncfg.horizon, ncfg.Ts, 1e3 * args.delay,
+                                                       args.duration, CROSSING["t_cross"]), flush=True)
+    optimizers = {}
+    for name in names:
+        t0 = time.monotonic()
+        optimizers[name] = NmpcOptimizer(ncfg, model, name, opts if name != "panoc" else {})
+        hit = optimizers[name].backend.cache_hit
+        print("# %s ready in %.1f s (%s)" % (name, time.monotonic() - t0,
+                                             "interpreted" if hit is None else ("cache hit" if hit else "compiled")),
+              flush=True)
+    results = {n: [] for n in names}
+    for _ in range(args.rounds):
+        for name in names:
+            cfg = LoopConfig(duration=args.duration, delay_up=args.delay / 2, delay_down=args.delay / 2,
+                             predictor="rollout", obstacle=CROSSING, solver=name)
+            t0 = time.monotonic()
+            r = run(cfg, model, optimizers[name])
+            results[name].append(r)
+            print("# %s flown in %.0f s" % (name, time.monotonic() - t0), flush=True)
+    header = ("| solver | p50 ms | p95 ms | p99 ms | max ms | CPU p50 ms | failures | RMS cm | max err cm | "
+              "closest cm | true viol. cm | pred. viol. cm | bound/rate excess |")
+    print()
+    print(header)
+    print("|" + "---|" * (header.count("|") - 1))
+    summary = {}
+    for name in names:
+        for r in results[name]:
+            m = r.metrics
+            print("| %s | %.2f | %.2f | %.2f | %.2f | %.2f | %d / %d | %.2f | %.2f | %.1f | %.2f | %.2f | %.1e / %.1e |" % (
+                name, 1e3 * m["solve_p50"], 1e3 * m["solve_p95"], 1e3 * m["solve_p99"], 1e3 * m["solve_max"],
+                1e3 * m["cpu_p50"], m["failures"], m["solves"], 100 * m["rms"], 100 * m["max_error"],
+                100 * m["min_obstacle_distance"], 100 * m["true_penetration"], 100 * m["predicted_violation"],
+                m["bound_excess"], m["rate_excess"]))
+        ms = [r.metrics for r in results[name]]
+        summary[name] = {k: float(np.median([m[k] for m in ms])) for k in ("solve_p50", "solve_p99", "rms")}
+    print()
+    ok = True
+    if DEFAULT_SOLVER in summary:
+        d = summary[DEFAULT_SOLVER]
+        print("target p99 <= 5 ms (%s): %.2f ms -> %s" % (DEFAULT_SOLVER, 1e3 * d["solve_p99"],
+                                                          "met" if d["solve_p99"] <= 0.005 else "NOT met"))
+        ok &= d["solve_p99"] <= 0.005
+        if "ipopt" in summary:
+            i = summary["ipopt"]
+            speed = i["solve_p50"] / d["solve_p50"]
+            rel = d["rms"] / i["rms"] - 1.0
+            print("target median >= 5x faster than ipopt: %.1fx -> %s" % (speed, "met" if speed >= 5 else "NOT met"))
+            print("target RMS within 5%% of ipopt's: %+.2f%% -> %s" % (100 * rel, "met" if rel <= 0.05 else "NOT met"))
+            ok &= speed >= 5 and rel <= 0.05
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
