@@ -35,6 +35,7 @@ import yaml
 HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIG = os.path.join(HERE, "..", "config")
 ODOM, CMD, CMD_OLD = 2, 1, 4
+THRUST0, THRUST_STEP = 0.2, 1e-5   # command k carries thrust THRUST0 + k * THRUST_STEP [N]
 
 
 def pct(xs, q):
@@ -152,6 +153,11 @@ def core_side(role, mode, key_hex, peer_port, seconds, out_q=None):
     time.sleep(0.5)
     paced(100.0 if role == "onboard" else 30.0, seconds, send)
     time.sleep(0.5)
+    if mode == "tunnel":
+        ep.close()
+    else:
+        stop.set()
+        s.close()
     result = summary(lat)
     if out_q is not None:
         out_q.put(result)
@@ -232,14 +238,25 @@ def probe_onboard(args):
     from paced5g_msgs.msg import ControlStamped, TunnelStats
 
     rospy.init_node("bench_onboard_probe")
-    lat = []
+    from geometry_msgs.msg import Twist
+
+    from paced5g_tunnel.crazyflie_cmd import pwm_to_thrust
+
+    lat, stamps, vel_arrival = [], {}, {}
     back = rospy.Publisher("cmd_old", ControlStamped, queue_size=100) if args.loopback else None
 
     def on_cmd(m):
-        lat.append(time.time() - m.header.stamp.to_sec())
+        now = time.time()
+        lat.append(now - m.header.stamp.to_sec())
+        stamps[m.seq] = m.header.stamp.to_sec()
         if back is not None:
             back.publish(m)
 
+    def on_vel(m):
+        if m.linear.z > 0:
+            vel_arrival.setdefault(round((pwm_to_thrust(m.linear.z) - THRUST0) / THRUST_STEP), time.time())
+
+    rospy.Subscriber("cmd_vel", Twist, on_vel, tcp_nodelay=True)
     rospy.Subscriber("cmd_stamped", ControlStamped, on_cmd, tcp_nodelay=True)
     node_stats = {}
     rospy.Subscriber("tunnel/stats", TunnelStats, lambda s: node_stats.update(odometry_sent(s, "out")))
@@ -259,7 +276,8 @@ def probe_onboard(args):
         sent.append(paced(rate, secs, one))
         time.sleep(1.5)   # let the last messages drain (and a tunnel/stats go out) before the count
         print(json.dumps(dict({"epoch": k, "mark": "end"}, **node_stats)), flush=True)
-    print(json.dumps({"sent": sent, "cmd": summary(lat)}), flush=True)
+    vel = [vel_arrival[k] - stamps[k] for k in vel_arrival if k in stamps]
+    print(json.dumps({"sent": sent, "cmd": summary(lat), "cmd_vel": summary(vel)}), flush=True)
 
 
 def probe_edge(args):
@@ -290,6 +308,7 @@ def probe_edge(args):
     def one(i):
         c.header.stamp = rospy.Time.now()
         c.seq = i + 1
+        c.thrust = THRUST0 + THRUST_STEP * c.seq      # lets the onboard probe tell cmd_vel messages apart
         pub.publish(c)
 
     try:
@@ -425,20 +444,24 @@ def run_ros_latency(seconds, tmp):
                               *([] if tunnel else ["--loopback"]))
             o = result_of(onboard, seconds + 60)
             e = result_of(edge, seconds + 60)
-            rows.append((name, e["odom"], o["cmd"], e["rtt"]))
+            rows.append((name, e["odom"], o["cmd"], e["rtt"], o["cmd_vel"]))
         finally:
             g.close()
     print("\n2. ROS publish -> ROS receive, ms  [%.0f s; odometry 100 Hz up + commands 30 Hz down at once]" % seconds)
-    print("| path | odometry up p50 | p99 | n | command down p50 | p99 | n | cmd -> cmd_old round trip p50 | p99 |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for name, od, cd, rt in rows:
-        print("| %s | %.3f | %.3f | %d | %.3f | %.3f | %d | %.3f | %.3f |" % (
-            name, od["p50"], od["p99"], od["n"], cd["p50"], cd["p99"], cd["n"], rt["p50"], rt["p99"]))
-    _, bo, bc, br = rows[0]
-    for name, to, tc, tr in rows[1:]:
-        print("| **added: %s** | **%.3f** | **%.3f** | | **%.3f** | **%.3f** | | %.3f | %.3f |" % (
+    print("| path | odometry up p50 | p99 | n | command down (cmd_stamped) p50 | p99 | n "
+          "| command -> cmd_vel p50 | p99 | cmd -> cmd_old round trip p50 | p99 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, od, cd, rt, cv in rows:
+        print("| %s | %.3f | %.3f | %d | %.3f | %.3f | %d | %s | %s | %.3f | %.3f |" % (
+            name, od["p50"], od["p99"], od["n"], cd["p50"], cd["p99"], cd["n"],
+            "%.3f" % cv["p50"] if cv["n"] else "-", "%.3f" % cv["p99"] if cv["n"] else "-", rt["p50"], rt["p99"]))
+    _, bo, bc, br, _ = rows[0]
+    for name, to, tc, tr, tv in rows[1:]:
+        print("| **added: %s** | **%.3f** | **%.3f** | | **%.3f** | **%.3f** | | %.3f | %.3f | %.3f | %.3f |" % (
             name.split(", ", 1)[1], to["p50"] - bo["p50"], to["p99"] - bo["p99"], tc["p50"] - bc["p50"],
-            tc["p99"] - bc["p99"], tr["p50"] - br["p50"], tr["p99"] - br["p99"]))
+            tc["p99"] - bc["p99"], tv["p50"] - bc["p50"], tv["p99"] - bc["p99"], tr["p50"] - br["p50"],
+            tr["p99"] - br["p99"]))
+    print("(command -> cmd_vel has no bare counterpart; its 'added' is against the bare command hop)")
     return rows
 
 
