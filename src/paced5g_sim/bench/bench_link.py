@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Delivery accuracy of the link emulator on loopback at 1,000 datagrams/s.
 
 For each case a real `link_emulator` process relays datagrams from a sender process (the

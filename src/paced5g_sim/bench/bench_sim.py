@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """CPU use and publish timing of the Crazyflie simulator at real time.
 
 1. Core: wall time of one simulation step (RK4 body, firmware every step at 500 Hz, mocap,
