@@ -4,8 +4,9 @@
 Why not `rosnode ping`: it exits 0 for a node the master has never heard of. And rospy nodes do
 not re-register with a restarted master, so a node whose process is fine can still be lost to
 the graph. This probe therefore fails unless the master (at ROS_MASTER_URI) knows the node by
-name *now*, the registered URI is this pod's (host == ROS_IP when set) and the node answers
-there. Standard library only, so it runs in any image and in the netns harness.
+name *now*, the registered URI is this pod's (host == ROS_IP when set), the node answers there
+and every topic the node says it publishes or subscribes is registered at the master. Standard
+library only, so it runs in any image and in the netns harness.
 
   paced5g-probe master [--wait SECONDS]       the master answers (init container: wait for it)
   paced5g-probe node NAME [--publishes TOPIC]... [--serves SERVICE]...
@@ -82,18 +83,24 @@ def _names_for(state_list, name):
 
 
 def check_node(name, publishes=(), serves=(), timeout=2.0, own_ip=None):
-    """The master knows `name` now, at this pod's address, and the node answers there."""
+    """The master knows `name` now, at this pod's address, the node answers there, and the master
+    still holds every publication and subscription the node itself reports (a node that touched
+    a restarted master once, e.g. registering one topic, is known by name but half lost)."""
     master = master_uri()
     uri = _call(master, "lookupNode", timeout, name)
     host = urlsplit(uri).hostname
     if own_ip and host != own_ip:
         raise ProbeFailure("master has %s at %s, but this pod is %s" % (name, uri, own_ip))
     _call(uri, "getPid", timeout)
-    if publishes or serves:
-        pubs, _subs, srvs = _call(master, "getSystemState", timeout)
-        missing = sorted(set(publishes) - _names_for(pubs, name)) + sorted(set(serves) - _names_for(srvs, name))
-        if missing:
-            raise ProbeFailure("master lists no %s for %s" % (", ".join(missing), name))
+    own_pubs = {t for t, _type in _call(uri, "getPublications", timeout)}
+    own_subs = {t for t, _type in _call(uri, "getSubscriptions", timeout)}
+    pubs, subs, srvs = _call(master, "getSystemState", timeout)
+    lost = sorted(own_pubs - _names_for(pubs, name)) + sorted(own_subs - _names_for(subs, name))
+    if lost:
+        raise ProbeFailure("master has lost %s's registration of %s (restarted?)" % (name, ", ".join(lost)))
+    missing = sorted(set(publishes) - _names_for(pubs, name)) + sorted(set(serves) - _names_for(srvs, name))
+    if missing:
+        raise ProbeFailure("master lists no %s for %s" % (", ".join(missing), name))
 
 
 def main(argv=None):

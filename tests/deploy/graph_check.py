@@ -7,6 +7,7 @@ with rospy (a TCPROS connection to the publisher at the address it registered).
 
   graph_check.py state                    {"nodes": {name: uri}, "publishers": {topic: [nodes]}, ...}
   graph_check.py echo TOPIC [--timeout S] {"topic": T, "bytes": n, "publisher": node} once a message arrives
+  graph_check.py master                  {"pid": the master's process id}
   graph_check.py connections NODE         {"subscriptions": [[topic, publisher uri or node]...]} via getBusInfo
 """
 import argparse
@@ -60,6 +61,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="what", required=True)
     sub.add_parser("state")
+    sub.add_parser("master")
     e = sub.add_parser("echo")
     e.add_argument("topic")
     e.add_argument("--timeout", type=float, default=10.0)
@@ -68,6 +70,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.what == "state":
         out = state()
+    elif args.what == "master":
+        out = {"pid": _call(os.environ["ROS_MASTER_URI"], "getPid")}
     elif args.what == "echo":
         out = echo(args.topic, args.timeout)
     else:

@@ -407,6 +407,9 @@ class Harness:
         pod = from_pod or self.master_pod()
         return pod.exec_json([sys.executable, os.path.join(HERE, "graph_check.py"), "state"])
 
+    def master_pid(self):
+        return self.master_pod().exec_json([sys.executable, os.path.join(HERE, "graph_check.py"), "master"])["pid"]
+
     def echo(self, pod, topic, timeout=15.0):
         return pod.exec_json([sys.executable, os.path.join(HERE, "graph_check.py"), "echo", topic,
                               "--timeout", str(timeout)], timeout=timeout + 20)
@@ -507,8 +510,13 @@ def prove_master_restart_recovery(h, report):
     container restarts a kubelet would do, all are registered and ready again."""
     master = h.master_pod()
     nodes = [p for p in h.pods.values() if p is not master]
+    before = h.master_pid()
     master.restart()
     h.wait_probe(master, "readinessProbe")
+    after = h.master_pid()
+    if after == before:
+        raise HarnessError("the master answering at ros-master:11311 is still the old one (pid %d)" % before)
+    report["master_pids"] = [before, after]
     for p in nodes:
         if p.probe("livenessProbe") == 0:
             raise HarnessError("%s: liveness still passes although the restarted master does not know it" % p.name)

@@ -16,17 +16,41 @@ def start(argv, env, log_path):
 
 
 def stop(proc, timeout=10.0):
-    """SIGINT (what roslaunch and rospy shut down cleanly on), then SIGKILL, to the process group."""
-    if proc.poll() is not None:
-        _kill_group(proc.pid, signal.SIGKILL)  # leftover children of an exited leader
-        return proc.returncode
-    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGKILL, 5.0)):
-        _kill_group(proc.pid, sig)
+    """SIGINT (what roslaunch and rospy shut down cleanly on), then SIGKILL, to the process group;
+    returns once the whole group is gone (as a container's processes are when it stops), so a
+    restarted server never meets its predecessor still holding the port."""
+    if proc.poll() is None:
+        _kill_group(proc.pid, signal.SIGINT)
         try:
-            return proc.wait(timeout=wait)
+            proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            continue
-    return proc.poll()
+            pass
+    if not wait_until(lambda: not _group_alive(proc.pid), timeout if proc.poll() is None else 5.0, 0.05):
+        _kill_group(proc.pid, signal.SIGKILL)
+        wait_until(lambda: not _group_alive(proc.pid), 5.0, 0.05)
+    if proc.poll() is None:
+        proc.wait(timeout=5.0)
+    return proc.returncode
+
+
+def _group_alive(pgid):
+    """Any process left in the group (zombies waiting for their reaper count as gone)."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                with open("/proc/%s/stat" % pid) as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                return True
+    return False
 
 
 def _kill_group(pgid, sig):

@@ -5,6 +5,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import xmlrpc.client
 
 import manifests as m
 import procs
@@ -59,6 +60,7 @@ def test_probe_detects_unknown_nodes_and_a_restarted_master(ros_env, tmp_path):
         assert procs.wait_until(lambda: _probe(env, "node", "/trajectory_generator", "--publishes", "/reference") == 0,
                                 30), open(str(tmp_path / "node.log")).read()
         assert _probe(env, "node", "/trajectory_generator") == 0
+        node_uri = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).lookupNode("/probe_test", "/trajectory_generator")[2]
         assert _probe(env, "node", "/trajectory_generator", "--publishes", "/not_published") == 1
         assert _probe(env, "node", "/trajectory_generator", "--serves", "/optimizer/solve") == 1
         assert _probe(dict(env, ROS_IP="10.213.255.1"), "node", "/trajectory_generator") == 1, "another pod's IP"
@@ -73,6 +75,12 @@ def test_probe_detects_unknown_nodes_and_a_restarted_master(ros_env, tmp_path):
         assert _probe(env, "master", "--wait", "30") == 0
         assert node.poll() is None, "the node process is still running..."
         assert _probe(env, "node", "/trajectory_generator") == 1, "...but a restarted master does not know it"
+        # The node touches the new master once (one topic, under its own name): known, but half lost.
+        master = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"])
+        code, _, _ = master.registerPublisher("/trajectory_generator", "/reference", "paced5g_msgs/ReferenceHorizon",
+                                              node_uri)
+        assert code == 1 and master.lookupNode("/probe_test", "/trajectory_generator")[0] == 1
+        assert _probe(env, "node", "/trajectory_generator") == 1, "/rosout is not registered at the new master"
     finally:
         for p in running:
             procs.stop(p)
