@@ -60,7 +60,7 @@ def proc_cpu(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def measure(delay, rate, seconds, relay=True):
+def measure(delay, rate, seconds, relay=True, extra=()):
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
@@ -78,7 +78,7 @@ def measure(delay, rate, seconds, relay=True):
         probe.close()
         stats_path = os.path.join(tmp, "stats.json")
         proc = subprocess.Popen([sys.executable, NODE, "--profile", prof, "--listen", "127.0.0.1:%d" % port,
-                                 "--edge", "%s:%d" % dest, "--stats-file", stats_path, "--quiet"] + EXTRA,
+                                 "--edge", "%s:%d" % dest, "--stats-file", stats_path, "--quiet"] + EXTRA + list(extra),
                                 stdout=subprocess.DEVNULL)
         deadline = time.monotonic() + 10
         while not os.path.exists(stats_path) and time.monotonic() < deadline:
@@ -100,7 +100,8 @@ def measure(delay, rate, seconds, relay=True):
         pass
     wall = time.monotonic() - t_start
     sp.join()
-    row = {"case": ("%g ms" % (delay * 1e3)) if relay else "direct", "sent": n, "received": len(lat),
+    case = ("%g ms%s" % (delay * 1e3, " (normal scheduling)" if extra else "")) if relay else "direct"
+    row = {"case": case, "sent": n, "received": len(lat),
            "p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "max": max(lat) if lat else float("nan"),
            "min": min(lat) if lat else float("nan")}
     if proc is not None:
@@ -124,6 +125,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--normal", action="store_true",
+                    help="also measure the emulator without SCHED_FIFO (--rt-priority 0), for comparison")
     args = ap.parse_args()
     print("link emulator delivery accuracy, %d datagrams/s for %g s, loopback, load %s" % (
         args.rate, args.seconds, " ".join("%.2f" % x for x in os.getloadavg())))
@@ -132,10 +135,15 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     ok = True
     for r in range(1, args.repeat + 1):
-        for delay, relay in ((0.0, False), (0.0, True), (0.030, True)):
-            row = measure(delay, args.rate, args.seconds, relay)
+        cases = [(0.0, False, ()), (0.0, True, ()), (0.030, True, ())]
+        if args.normal:
+            cases += [(0.0, True, ("--rt-priority", "0")), (0.030, True, ("--rt-priority", "0"))]
+        for delay, relay, extra in cases:
+            row = measure(delay, args.rate, args.seconds, relay, extra)
             if not relay:
                 target = "(method floor)"
+            elif extra:
+                target = "(comparison only)"
             elif delay == 0.0:
                 good = row["p99"] < 1e-3
                 target = "added p99 < 1 ms: %s" % ("met" if good else "NOT met")

@@ -94,8 +94,7 @@ class LinkRelay:
         self.onboard = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.onboard.bind(listen)
         self.edge = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.edge.bind((listen[0], 0))
-        self.edge.connect(edge)       # only the edge's datagrams come back on this socket
+        self.edge.connect(edge)       # source address from the route; only the edge's datagrams come back
         self.kernel_ts = True
         for s in (self.onboard, self.edge):
             s.setblocking(False)
