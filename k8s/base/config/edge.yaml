@@ -15,6 +15,11 @@ udp_tunnel:
   replay_window: 1024         # datagrams
   stats_period: 1.0           # [s] tunnel/stats
   socket_buffer: 4194304      # [B] SO_RCVBUF/SO_SNDBUF request (capped by net.core.rmem_max)
+  # Topic options: latest_only (in), rate_limit [msg/s], queue_size (rospy queues), subscribe
+  # (out), direct_publish (in; off here): publish synchronously from the receive thread instead of
+  # through rospy's queue thread -- about half the CPU per message and a lower latency
+  # (bench/bench_tunnel.py), but a subscriber that stops reading (a hung pod, a stuck rosbag)
+  # would stall the whole receive path once its TCP buffer is full.
   topics:
     - {id: 1, name: cmd_stamped, type: paced5g_msgs/ControlStamped, direction: out, queue_size: 10}
     - {id: 2, name: uav/odometry, type: nav_msgs/Odometry, direction: in, latest_only: true, queue_size: 1}

@@ -11,7 +11,7 @@ optimizer:
       codegen: true       # generate C once, compile, cache (false: CasADi's SX virtual machine)
       iterations: 1       # Gauss-Newton iterations per call (1 = real-time iteration)
       regularisation: 1.0e-8
-      hpipm: {mode: speed_abs, iter_max: 50}
+      hpipm: {mode: speed_abs, iter_max: 50, res_g_max: 1.0e-6, res_b_max: 1.0e-6, res_d_max: 1.0e-6, res_m_max: 1.0e-6}
     ipopt:
       codegen: true
       ipopt: {tol: 1.0e-6, max_iter: 100, mu_strategy: adaptive, max_wall_time: 0.1}
@@ -19,7 +19,7 @@ optimizer:
       alpaqa:
         alm: {tolerance: 1.0e-4, dual_tolerance: 1.0e-4, max_iter: 50, initial_penalty: 1000.0, max_time: 0.2}
         panoc: {max_iter: 500}
-        lbfgs: {memory: 10}
+        lbfgs: {memory: 20}
 
 # The NMPC of paper eqs. 14-19 (paced5g_control.nmpc.NmpcConfig), SI units, angles in rad.
 nmpc:
