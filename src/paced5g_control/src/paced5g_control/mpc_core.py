@@ -209,7 +209,8 @@ class MpcCore:
 
     def prepare(self, now):
         """(MpcRequest or None, info dict). None with info['send'] False: send nothing yet;
-        None with info['send'] True: send the fallback (:meth:`finish` with result None)."""
+        None with info['send'] True: send the fallback (:meth:`finish` with result None).
+        info: reason, tau, t_x (the edge time the state refers to), reference_offset, send."""
         self.count("steps")
         info = {"reason": "", "tau": 0.0, "reference_offset": 0.0, "send": True}
         if self.state is None or self.reference is None:
@@ -224,7 +225,7 @@ class MpcCore:
             return None, info
         t_x = self.state_time(st)
         offset = t_x - ref.stamp
-        info["reference_offset"] = offset
+        info["t_x"], info["reference_offset"] = t_x, offset
         if now - ref.stamp > self.cfg.reference_max_age:
             self.count("reference_stale")
         pos, vel, acc, n_ext, n_clamp = sample_reference(ref, offset, c.Ts, c.horizon + 1, self.cfg.max_extrapolation)

@@ -329,6 +329,12 @@ class NmpcProblem:
             lo[i + NU] = 0.0
         return lo, hi
 
+    def obstacle_from_params(self, p):
+        """(obstacle path (N+1, 3), active) as packed by :meth:`pack_params`."""
+        N = self.N
+        i = NX + NU + (N + 1) * NX + N * NU
+        return np.asarray(p[i:i + (N + 1) * 3]).reshape(N + 1, 3), bool(p[-1] > 0.5)
+
     def bounds(self, x0, u_prev):
         """lbw, ubw: inputs in their bounds, slack >= 0, z_0 = [x0, u_prev] (multiple shooting)."""
         lo, hi = self._lbw.copy(), self._ubw.copy()

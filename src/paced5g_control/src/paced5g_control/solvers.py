@@ -112,6 +112,10 @@ class RtiHpipm(Backend):
         import casadi as ca
 
         self.iterations = int(self.options.get("iterations", 1))
+        # a linearisation far from the new solution (a ball just thrown, a jump of the state)
+        # leaves the first iterate deep in the sphere: iterate again while it is
+        self.extra_iterations = int(self.options.get("extra_iterations", 2))
+        self.extra_threshold = float(self.options.get("extra_iterations_threshold", 0.02))
         pr = self.problem
         J = ca.jacobian(pr.residual, pr.w)
         H = 2.0 * ca.mtimes(J.T, J) + float(self.options.get("regularisation", 1e-8)) * ca.SX.eye(pr.nw)
@@ -139,12 +143,23 @@ class RtiHpipm(Backend):
         path, _, self.cache_hit = self.cache.library(self.name, generate, self.description())
         return ca.external(functions[0].name(), path)
 
+    def _penetration(self, w, params):
+        """Worst penetration of the safety sphere [m] along the iterate's path (0 without a ball)."""
+        path, active = self.problem.obstacle_from_params(params)
+        if not active:
+            return 0.0
+        Z, _, _ = self.problem.split(w)
+        d = np.linalg.norm(Z[1:, 0:3] - path[1:], axis=1)
+        return max(0.0, self.cfg.r_s + self.cfg.r_d - float(d.min()))
+
     def _solve(self, w0, params, lbw, ubw):
         pr = self.problem
         w = w0.copy()
         status, success, cost = "not_run", False, math.nan
         done = 0
-        for _ in range(self.iterations):
+        for it in range(self.iterations + self.extra_iterations):
+            if it >= self.iterations and self._penetration(w, params) <= self.extra_threshold:
+                break
             H, g, A, gval, f = self._qp_data(w, params)
             gval = np.asarray(gval).reshape(-1)
             cost = float(f)
@@ -156,7 +171,7 @@ class RtiHpipm(Backend):
             if not success:
                 break
             w = w + np.asarray(r["x"]).reshape(-1)
-        status = "rti_qp_" + status if self.iterations == 1 else "sqp_qp_" + status
+        status = ("rti_qp_" if done == 1 else "sqp%d_qp_" % done) + status
         return w, status, success, done, cost
 
 

@@ -194,3 +194,20 @@ def test_euler_transcription_is_the_papers_forward_euler():
     X = pr.simulate(x0, MODEL.hover_input(), np.tile(u, (3, 1)))
     np.testing.assert_allclose(X[1], x0 + cfg.Ts * dynamics(x0, u, MODEL), atol=1e-12)
     assert math.isfinite(X[-1].sum())
+
+
+def test_rti_iterates_again_when_a_new_ball_leaves_its_first_step_inside_the_sphere():
+    cfg = NmpcConfig()
+    target = np.array([0.0, 1.0, 0.8])
+    T = 0.6
+    p0 = target + [1.5, 0.0, -0.2]
+    v0 = (target - p0) / T + [0, 0, 0.5 * 9.81 * T]
+    viol = {}
+    for extra in (0, 2):
+        opt = NmpcOptimizer(cfg, MODEL, "rti_hpipm", {"extra_iterations": extra})
+        for _ in range(3):
+            opt.solve(hover_request(cfg, p=target))          # converged hover, no ball yet
+        res = opt.solve(hover_request(cfg, p=target, obstacle_active=True, obstacle_pos=p0, obstacle_vel=v0))
+        viol[extra] = (res.obstacle_violation, res.iterations)
+    assert viol[0][1] == 1 and viol[0][0] > 0.05           # one step is not enough ...
+    assert 1 < viol[2][1] <= 3 and viol[2][0] <= 0.02       # ... the extra ones are
