@@ -10,6 +10,8 @@ optimizer:
     rti_hpipm:
       codegen: true       # generate C once, compile, cache (false: CasADi's SX virtual machine)
       iterations: 1       # Gauss-Newton iterations per call (1 = real-time iteration)
+      extra_iterations: 2 # more while the new plan still enters the sphere by more than ...
+      extra_iterations_threshold: 0.02  # ... this [m] (a ball just thrown)
       regularisation: 1.0e-8
       hpipm: {mode: speed_abs, iter_max: 50, res_g_max: 1.0e-6, res_b_max: 1.0e-6, res_d_max: 1.0e-6, res_m_max: 1.0e-6}
     ipopt:
