@@ -12,7 +12,8 @@ if [ -f /opt/ros/noetic/setup.bash ]; then
   APT_PKGS="python3-venv python3-pip python3-pytest python3-yaml python3-numpy python3-matplotlib
     python3-cryptography python3-hypothesis python3-catkin-lint ros-noetic-ros-base
     ros-noetic-rostest ros-noetic-rosbag ros-noetic-nav-msgs ros-noetic-geometry-msgs
-    ros-noetic-std-msgs ros-noetic-message-generation ros-noetic-message-runtime iproute2"
+    ros-noetic-std-msgs ros-noetic-diagnostic-msgs ros-noetic-message-generation ros-noetic-message-runtime
+    python3-rosdep iproute2"
 else
   # Debian 12: Debian's own ROS 1 packages (ros_comm 1.15, the Noetic line), under /usr
   APT_PKGS="python3-venv python3-pytest python3-yaml python3-numpy python3-matplotlib
@@ -20,7 +21,8 @@ else
     ros-message-generation ros-message-runtime python3-rospy python3-rostest python3-rosbag
     python3-roslaunch python3-rosmaster python3-rosnode python3-rostopic python3-rosservice
     rosout python3-std-msgs python3-geometry-msgs python3-nav-msgs python3-sensor-msgs
-    libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev python3-genpy python3-genmsg iproute2"
+    libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev python3-genpy python3-genmsg python3-rosdep2
+    python3-diagnostic-msgs iproute2"
 fi
 
 missing=""
@@ -64,9 +66,17 @@ else
     [ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
     . "$PACED5G_VENV/bin/activate"
     cd "$PACED5G_ROOT"
-    catkin_make -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
-      -DCATKIN_DEVEL_PREFIX="$PACED5G_DEVEL" --build "$PACED5G_BUILD" >"$PACED5G_STATE/catkin_make.log" 2>&1 \
-      || { tail -40 "$PACED5G_STATE/catkin_make.log"; exit 1; }
+    # On a fresh build dir the first configure caches an environment (used by run_tests) from
+    # before devel/ existed, without its Python path; a second pass caches the right one.
+    passes=1
+    [ -f "$PACED5G_BUILD/catkin_generated/setup_cached.sh" ] || passes=2
+    for _ in $(seq $passes); do
+      catkin_make -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
+        -DCATKIN_DEVEL_PREFIX="$PACED5G_DEVEL" --build "$PACED5G_BUILD" >"$PACED5G_STATE/catkin_make.log" 2>&1 \
+        || { tail -40 "$PACED5G_STATE/catkin_make.log"; exit 1; }
+    done
+    grep -q "$PACED5G_DEVEL/lib/python3/dist-packages" "$PACED5G_BUILD/catkin_generated/setup_cached.sh" \
+      || { echo "catkin: devel Python path missing from the cached test environment" >&2; exit 1; }
   )
   touch "$stamp"
 fi
