@@ -67,11 +67,12 @@ else
     . "$PACED5G_VENV/bin/activate"
     cd "$PACED5G_ROOT"
     # On a fresh build dir the first configure caches an environment (used by run_tests) from
-    # before devel/ existed, without its Python path; a second pass caches the right one.
-    passes=1
-    [ -f "$PACED5G_BUILD/catkin_generated/setup_cached.sh" ] || passes=2
-    for _ in $(seq $passes); do
-      catkin_make -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
+    # before devel/ existed, without its Python path; a forced second configure caches the right one.
+    passes="once"
+    [ -f "$PACED5G_BUILD/catkin_generated/setup_cached.sh" ] || passes="once --force-cmake"
+    for pass in $passes; do
+      [ "$pass" = once ] && pass=""
+      catkin_make $pass -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
         -DCATKIN_DEVEL_PREFIX="$PACED5G_DEVEL" --build "$PACED5G_BUILD" >"$PACED5G_STATE/catkin_make.log" 2>&1 \
         || { tail -40 "$PACED5G_STATE/catkin_make.log"; exit 1; }
     done
