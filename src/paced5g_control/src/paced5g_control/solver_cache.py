@@ -76,8 +76,7 @@ class SolverCache:
 
         Returns (path, key, hit). Raises RuntimeError when the compiler fails.
         """
-        os.makedirs(self.directory, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="p5gen-", dir=self.directory) as tmp:
+        with tempfile.TemporaryDirectory(prefix="p5gen-") as tmp:   # a hit writes nothing in the cache
             c_file = os.path.join(tmp, name + ".c")
             generate(c_file)
             with open(c_file, "rb") as f:
@@ -86,18 +85,25 @@ class SolverCache:
             path = os.path.join(self.directory, "%s-%s.so" % (name, key[:16]))
             if os.path.exists(path):
                 self.hits += 1
-                os.utime(path)
+                try:
+                    os.utime(path)      # most recently used (for pruning); a read-only cache is fine
+                except OSError:
+                    pass
                 return path, key, True
             self.misses += 1
             t0 = time.monotonic()
-            out = os.path.join(tmp, name + ".so")
+            os.makedirs(self.directory, exist_ok=True)
+            fd, out = tempfile.mkstemp(prefix=".%s-" % name, suffix=".so", dir=self.directory)
+            os.close(fd)
             cmd = [self.compiler, "-shared", "-fPIC", *self.flags, c_file, "-o", out, "-lm"]
             try:
                 subprocess.run(cmd, check=True, timeout=self.timeout, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                os.replace(out, path)   # atomic: a concurrent loader sees no file or a whole one
             except (OSError, subprocess.SubprocessError) as e:
+                if os.path.exists(out):
+                    os.remove(out)
                 detail = getattr(e, "stdout", b"") or b""
                 raise RuntimeError("compiling %s failed: %s %s" % (name, e, detail.decode("utf-8", "replace")[-2000:])) from e
-            os.replace(out, path)
             self.compile_time += time.monotonic() - t0
         self._prune()
         return path, key, False
@@ -113,3 +119,43 @@ class SolverCache:
                 os.remove(p)
             except OSError:
                 pass
+
+
+def main(argv=None):
+    """``python -m paced5g_control.solver_cache --build DIR model.yaml optimizer.yaml [--all]``
+
+    Compiles the solver that config files describe into DIR, exactly as the optimizer node
+    would build it (same key), e.g. at image build time; ``--all`` every code-generated solver.
+    """
+    import argparse
+
+    import yaml
+
+    from paced5g_control.solver_guard import optimizer_from_params
+
+    ap = argparse.ArgumentParser(description=main.__doc__.split("\n")[0])
+    ap.add_argument("--build", metavar="DIR", required=True, help="cache directory to fill")
+    ap.add_argument("files", nargs="+", help="YAML files with uav_model, optimizer and nmpc (the launch root)")
+    ap.add_argument("--all", action="store_true", help="every solver with codegen, not only optimizer.solver")
+    args = ap.parse_args(argv)
+    params = {}
+    for path in args.files:
+        with open(path) as f:
+            params.update(yaml.safe_load(f) or {})
+    opt_params = dict(params.get("optimizer") or {})
+    names = [opt_params.get("solver", "rti_hpipm")]
+    if args.all:
+        names = [n for n, o in (opt_params.get("solvers") or {}).items() if (o or {}).get("codegen")]
+    for name in names:
+        t0 = time.monotonic()
+        opt = optimizer_from_params(dict(opt_params, solver=name), params.get("nmpc"), params.get("uav_model"),
+                                    cache_dir=args.build)
+        hit = opt.backend.cache_hit
+        print("%s: %s in %.1f s (%s)" % (name, "interpreted, nothing to build" if hit is None else
+                                         ("already cached" if hit else "compiled"), time.monotonic() - t0,
+                                         opt.backend.cache.directory))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -64,6 +64,28 @@ class MpcResult:
     counters: "OrderedDict" = field(default_factory=OrderedDict)
 
 
+OPTIMIZER_KEYS = ("solver", "cache_dir", "compiler", "compiler_flags", "solvers")
+
+
+def optimizer_from_params(opt_params, nmpc_params, model_params, cache_dir=None):
+    """The NmpcOptimizer that the ``optimizer``, ``nmpc`` and ``uav_model`` parameters describe
+    (the optimizer node and ``solver_cache --build`` both build it here, so their keys agree)."""
+    from paced5g_control.model import ModelParams
+    from paced5g_control.nmpc import NmpcConfig
+    from paced5g_control.solver_cache import SolverCache
+
+    p = dict(opt_params or {})
+    unknown = sorted(set(p) - set(OPTIMIZER_KEYS))
+    if unknown:
+        raise ValueError("optimizer: unknown parameter(s) %s" % ", ".join(unknown))
+    solver = str(p.get("solver", DEFAULT_SOLVER))
+    options = dict((p.get("solvers") or {}).get(solver) or {})
+    cache = SolverCache(cache_dir or p.get("cache_dir") or None, compiler=str(p.get("compiler", "gcc")),
+                        flags=tuple(p.get("compiler_flags", ("-O1",))))
+    return NmpcOptimizer(NmpcConfig.from_dict(nmpc_params or {}), ModelParams.from_dict(model_params or {}),
+                         solver, options, cache)
+
+
 class Plan:
     """The last good input sequence and how many steps of it have been used since."""
 

@@ -49,7 +49,6 @@ class Backend:
 
     name = "base"
     transcription = "multiple_shooting"
-    CODEGEN_OPTIONS = ()   # options that change the generated code (the rest are run-time settings)
 
     def __init__(self, cfg, model, options=None, cache=None):
         cfg = NmpcConfig(**cfg.to_dict())
@@ -69,8 +68,11 @@ class Backend:
         model parameter, the options that enter the generated code. Run-time solver settings
         (tolerances, iteration limits) are left out: changing them needs no recompilation."""
         return {"solver": self.name, "nmpc": self.cfg.to_dict(), "model": vars(self.model),
-                "options": {k: self.options[k] for k in self.CODEGEN_OPTIONS if k in self.options},
-                "formulation": 1}
+                "options": self.codegen_options(), "formulation": 1}
+
+    def codegen_options(self):
+        """The effective values of the options that enter the generated code."""
+        return {}
 
     def reset(self):
         """Forget the warm start (e.g. after a jump of the reference or the state)."""
@@ -105,12 +107,12 @@ class RtiHpipm(Backend):
     """Gauss-Newton SQP with HPIPM; one iteration per call by default (real-time iteration)."""
 
     name = "rti_hpipm"
-    CODEGEN_OPTIONS = ("regularisation",)
 
     def __init__(self, cfg, model, options=None, cache=None):
         super().__init__(cfg, model, options, cache)
         import casadi as ca
 
+        self.regularisation = float(self.options.get("regularisation", 1e-8))
         self.iterations = int(self.options.get("iterations", 1))
         # a linearisation far from the new solution (a ball just thrown, a jump of the state)
         # leaves the first iterate deep in the sphere: iterate again while it is
@@ -118,7 +120,7 @@ class RtiHpipm(Backend):
         self.extra_threshold = float(self.options.get("extra_iterations_threshold", 0.02))
         pr = self.problem
         J = ca.jacobian(pr.residual, pr.w)
-        H = 2.0 * ca.mtimes(J.T, J) + float(self.options.get("regularisation", 1e-8)) * ca.SX.eye(pr.nw)
+        H = 2.0 * ca.mtimes(J.T, J) + self.regularisation * ca.SX.eye(pr.nw)
         grad = 2.0 * ca.mtimes(J.T, pr.residual) + ca.gradient(pr.f_lin, pr.w)
         A = ca.jacobian(pr.g, pr.w)
         qp_data = ca.Function("p5_qp_data", [pr.w, pr.P], [H, grad, A, pr.g, pr.f])
@@ -130,6 +132,9 @@ class RtiHpipm(Backend):
         hpipm.update(self.options.get("hpipm", {}))
         self._qp = ca.conic("p5_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()},
                             {"error_on_fail": False, "hpipm": hpipm})
+
+    def codegen_options(self):
+        return {"regularisation": self.regularisation}
 
     def _compiled(self, functions):
         import casadi as ca

@@ -80,3 +80,33 @@ def test_default_cache_dir(monkeypatch, tmp_path):
     monkeypatch.delenv("PACED5G_SOLVER_CACHE")
     monkeypatch.setenv("PACED5G_ROOT", str(tmp_path))
     assert default_cache_dir() == os.path.join(str(tmp_path), ".paced5g", "solver_cache")
+
+
+def test_defaults_spelt_out_give_the_same_key():
+    assert key_of(SMALL, options={"regularisation": 1e-8}) == key_of(SMALL)
+
+
+@needs_gcc
+def test_build_entry_point_fills_the_cache_the_optimizer_then_hits(tmp_path, capsys):
+    yaml = pytest.importorskip("yaml")
+    from paced5g_control.solver_cache import main
+    from paced5g_control.solver_guard import optimizer_from_params
+
+    params = {"uav_model": {"mass": 0.027}, "nmpc": {"horizon": 3},
+              "optimizer": {"solver": "rti_hpipm", "solvers": {"rti_hpipm": {"codegen": True, "iterations": 1}}}}
+    cfg = tmp_path / "optimizer.yaml"
+    cfg.write_text(yaml.safe_dump(params))
+    cache = str(tmp_path / "cache")
+    assert main(["--build", cache, str(cfg)]) == 0
+    assert "rti_hpipm: compiled" in capsys.readouterr().out
+    assert main(["--build", cache, str(cfg)]) == 0
+    assert "rti_hpipm: already cached" in capsys.readouterr().out
+    opt = optimizer_from_params(params["optimizer"], params["nmpc"], params["uav_model"], cache_dir=cache)
+    assert opt.backend.cache_hit is True
+    # a hit creates nothing in the cache (it may be a read-only image layer)
+    before = sorted(os.listdir(cache))
+    assert len(before) == 1 and before[0].endswith(".so")
+    optimizer_from_params(params["optimizer"], params["nmpc"], params["uav_model"], cache_dir=cache)
+    assert sorted(os.listdir(cache)) == before
+    with pytest.raises(ValueError, match="unknown parameter"):
+        optimizer_from_params({"solverr": "x"}, {}, {})
