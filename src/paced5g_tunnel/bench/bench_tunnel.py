@@ -171,7 +171,7 @@ def run_core(seconds):
 
     rows = []
     for mode in ("raw", "tunnel"):
-        port = free_udp_port()
+        port = free_port()
         key = keyfile.generate_key().hex()
         q = mp.Queue()
         child = mp.Process(target=core_side, args=("edge", mode, key, port, seconds, q))
@@ -194,8 +194,9 @@ def run_core(seconds):
     return rows
 
 
-def free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+def free_port(kind=socket.SOCK_DGRAM):
+    """A port nobody is bound to on 127.0.0.1 right now (UDP by default, or SOCK_STREAM)."""
+    s = socket.socket(socket.AF_INET, kind)
     s.bind(("127.0.0.1", 0))
     p = s.getsockname()[1]
     s.close()
@@ -210,14 +211,6 @@ def kernel_drops(port):
             if int(cols[1].rsplit(":", 1)[1], 16) == port:
                 return int(cols[-1])
     return 0
-
-
-def free_tcp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 # ---------------------------------------------------------------- 2./3. ROS probes (worker processes)
@@ -329,8 +322,8 @@ class Graphs:
         self.procs = []
         self.tunnel_pids = {}
         self.tmp = tmp
-        self.uri_o = "http://127.0.0.1:%d" % free_tcp_port()
-        self.uri_e = "http://127.0.0.1:%d" % free_tcp_port() if tunnel else self.uri_o
+        self.uri_o = "http://127.0.0.1:%d" % free_port(socket.SOCK_STREAM)
+        self.uri_e = "http://127.0.0.1:%d" % free_port(socket.SOCK_STREAM) if tunnel else self.uri_o
         for uri in sorted({self.uri_o, self.uri_e}):
             self._start(["roscore", "-p", uri.rsplit(":", 1)[1]], uri, quiet=True)
         for uri in sorted({self.uri_o, self.uri_e}):
@@ -340,7 +333,7 @@ class Graphs:
             if not os.path.exists(key):
                 from paced5g_tunnel import keyfile
                 keyfile.write_key_file(key)
-            port = self.edge_port = free_udp_port()
+            port = self.edge_port = free_port()
             common = ["roslaunch", "--no-summary", "paced5g_tunnel", "tunnel.launch", "key_file:=" + key]
             for role, uri, extra in (("edge", self.uri_e, ["listen:=127.0.0.1:%d" % port]),
                                      ("onboard", self.uri_o, ["peer:=127.0.0.1:%d" % port, "listen:=127.0.0.1:0"])):
@@ -499,7 +492,7 @@ def run_rate(rates, tmp, secs=3.0):
 
     # core endpoints
     key = keyfile.generate_key().hex()
-    port = free_udp_port()
+    port = free_port()
     q = mp.Queue()
     child = mp.Process(target=core_rate_receiver, args=(key, port, q))
     child.start()

@@ -70,7 +70,6 @@ class Endpoint:
         self._min_len = wire.HEADER_LEN + self.keyring.overhead
         self.topics = {t.id: t for t in cfg.topics}
         self._in = {t.id: t for t in cfg.topics if t.direction == "in"}
-        self.out_ids = {t.name: t.id for t in cfg.topics if t.direction == "out"}
         self._latest = {t.id: LatestOnly(t.latest_only) for t in cfg.topics}
         self._limit = {t.id: TokenBucket(t.rate_limit) for t in cfg.topics}
         self.digest = topic_table_digest(cfg.topics, cfg.role)
@@ -93,8 +92,7 @@ class Endpoint:
         self.peer_last_seen = None
         self._last_keepalive = None
         self._last_rebind = now
-        self._t_start = now
-        self._family = socket.AF_INET
+        self._family = 0                       # any; the onboard endpoint takes its peer's
         if onboard:
             self.peer_addr, self._family = self._resolve(cfg.peer)
         self.sock = self._open_socket(cfg.listen)
@@ -111,9 +109,9 @@ class Endpoint:
         host, port = listen
         if self._family == socket.AF_INET6 and host in ("0.0.0.0", ""):
             host = "::"
-        elif host in ("::",):
-            self._family = socket.AF_INET6
-        sock = socket.socket(self._family, socket.SOCK_DGRAM)
+        family, _, _, _, sockaddr = socket.getaddrinfo(host or None, port, self._family, socket.SOCK_DGRAM, 0,
+                                                       socket.AI_PASSIVE)[0]
+        sock = socket.socket(family, socket.SOCK_DGRAM)
         # the *FORCE variants pass net.core.rmem_max where permitted (CAP_NET_ADMIN)
         for opts in ((getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF),
                      (getattr(socket, "SO_SNDBUFFORCE", None), socket.SO_SNDBUF)):
@@ -124,7 +122,11 @@ class Endpoint:
                         break
                 except OSError:
                     pass
-        sock.bind((host, port))
+        try:
+            sock.bind(sockaddr)
+        except OSError:
+            sock.close()
+            raise
         sock.setblocking(False)
         return sock
 

@@ -96,20 +96,19 @@ class PeerSessions:
         return self.current is None or bool(self._pending)
 
     def confirm(self, s):
-        """Make ``s`` the current session; returns the retired previous one (or None)."""
+        """Make ``s`` the current session; returns the retired previous one (or None).
+
+        Other sessions still waiting are dropped: the one that answered is the live one."""
         old = self.current
-        self._pending.pop(s.sid, None)
+        self._pending.clear()
         s.confirmed = True
         self.current = s
-        if old is not None and old.sid != s.sid:
-            self._retired[old.sid] = None
-            while len(self._retired) > self.max_retired:
-                self._retired.popitem(last=False)
-            # sessions that were waiting and are older than the confirmed one are moot now
-            self._pending.clear()
-            return old
-        self._pending.clear()
-        return None
+        if old is None or old.sid == s.sid:
+            return None
+        self._retired[old.sid] = None
+        while len(self._retired) > self.max_retired:
+            self._retired.popitem(last=False)
+        return old
 
     def expire(self, now, ttl):
         """Forget unconfirmed sessions not heard from for ``ttl`` seconds."""

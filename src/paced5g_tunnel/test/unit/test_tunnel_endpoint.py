@@ -372,3 +372,21 @@ def test_keepalives_measure_the_round_trip(make_pair):
     assert p.onboard.stats.rtt < 0.5
     snap = p.edge.snapshot()
     assert snap["peer"] == "127.0.0.1:%d" % p.relay.address[1] and 0.0 <= snap["peer_last_seen"] < 1.0
+
+
+def test_ipv6_loopback(key):
+    if not socket.has_ipv6:
+        pytest.skip("no IPv6")
+    got = Collector()
+    try:
+        edge = Endpoint(make_config("edge", listen="[::1]:0"), key, handler=got).start()
+    except OSError:
+        pytest.skip("no IPv6 loopback here")
+    onboard = Endpoint(make_config("onboard", peer="[::1]:%d" % edge.address[1]), key).start()
+    try:
+        assert wait_until(lambda: edge.sessions.current is not None and onboard.sessions.current is not None)
+        onboard.send(ODOM, b"over v6")
+        assert got.wait_for(1) and edge.snapshot()["peer"] == "[::1]:%d" % onboard.address[1]
+    finally:
+        onboard.close()
+        edge.close()
