@@ -125,10 +125,11 @@ class RtiHpipm(Backend):
         A = ca.jacobian(pr.g, pr.w)
         qp_data = ca.Function("p5_qp_data", [pr.w, pr.P], [H, grad, A, pr.g, pr.f])
         self._qp_data = self._compiled([qp_data]) if self.codegen else qp_data
-        # residual tolerances 1e-6 instead of speed_abs' 1e-8: ~15 % fewer IPM iterations, and
-        # a real-time iteration's QP need not be solved more exactly than its linearisation is good
+        # residual tolerances 1e-6 instead of speed_abs' 1e-8 (~15 % fewer IPM iterations: a
+        # real-time iteration's QP need not be solved more exactly than its linearisation is
+        # good) and no Mehrotra corrector (cheaper iterations, ~12 % less QP time measured here)
         hpipm = {"mode": "speed_abs", "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
-                 "res_m_max": 1e-6}
+                 "res_m_max": 1e-6, "pred_corr": 0}
         hpipm.update(self.options.get("hpipm", {}))
         self._qp = ca.conic("p5_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()},
                             {"error_on_fail": False, "hpipm": hpipm})
