@@ -160,14 +160,20 @@ class TunnelTwoGraphs(unittest.TestCase):
         t0 = time.time()
         time.sleep(3.0)   # a measurement window, not a synchronisation
         got = [m for _, m in self.odom.since(t0 + 0.5)]
-        rate = len(got) / 2.5
-        self.assertAlmostEqual(rate, RATE, delta=0.05 * RATE)
+        marks = self.events("published", t0 + 0.5)        # the probe's publish counter on the other graph
+        first, last = marks[0], marks[-1]
+        published_rate = (last["n"] - first["n"]) / (last["wall"] - first["wall"])
+        received = [t for t, _ in self.odom.items if first["wall"] <= t < last["wall"]]
+        received_rate = len(received) / (last["wall"] - first["wall"])
+        self.assertAlmostEqual(published_rate, RATE, delta=0.1 * RATE)     # the probe kept its rate
+        self.assertAlmostEqual(received_rate, published_rate, delta=0.03 * published_rate)
         stamps = [m.header.stamp.to_sec() for m in got]
         self.assertTrue(all(b > a for a, b in zip(stamps, stamps[1:])), "out of order")
         self.assertTrue(all(m.header.frame_id == "world" and m.child_frame_id == "uav"
                             and m.pose.pose.position.z == 1.0 for m in got))
-        obstacle = self.obstacle.since(t0 + 0.5)
-        self.assertAlmostEqual(len(obstacle) / 2.5, RATE, delta=0.05 * RATE)
+        obstacle = [t for t, _ in self.obstacle.items if first["wall"] <= t < last["wall"]]
+        self.assertAlmostEqual(len(obstacle) / (last["wall"] - first["wall"]), published_rate,
+                               delta=0.03 * published_rate)
         # no command yet: the onboard endpoint releases the thrust lock with zero-thrust setpoints
         unlock = self.events("cmd_vel", t0 + 0.5)
         self.assertAlmostEqual(len(unlock) / 2.5, 10.0, delta=1.5)

@@ -36,7 +36,11 @@ def main():
     pubs = {name: rospy.Publisher(name, Odometry, queue_size=10) for name in ("uav/odometry", "obstacle/odometry")}
     r = rospy.Rate(rate)
     emit({"topic": "ready"})
+    n = 0
     while not rospy.is_shutdown():
+        n += 1
+        if n % 50 == 0:
+            emit({"topic": "published", "n": n})    # lets the check compare rates over one window
         for name, pub in pubs.items():
             m = Odometry()
             m.header.stamp = rospy.Time.now()

@@ -56,6 +56,7 @@ class Relay:
 
     def __init__(self, edge_addr):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)   # tests send bursts
         self.sock.bind(("127.0.0.1", 0))
         self.edge_addr = edge_addr
         self.onboard_addr = None
