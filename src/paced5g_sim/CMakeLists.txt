@@ -19,4 +19,7 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/rostest/sim_hover.test)
   add_rostest(test/rostest/sim_clock.test)
+  # the whole loop over the emulated link (issue 6): scenario 1 both ways, scenario 2
+  add_rostest(test/rostest/mission_s1.test)
+  add_rostest(test/rostest/mission_s2.test)
 endif()

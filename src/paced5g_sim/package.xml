@@ -18,6 +18,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rospkg</exec_depend>
+  <!-- the mission runner and the bag report -->
+  <exec_depend>roslaunch</exec_depend>
+  <exec_depend>rosbag</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>rostest</test_depend>
+  <test_depend>paced5g_control</test_depend>
   <test_depend>python3-pytest</test_depend>
 </package>

@@ -1,8 +1,11 @@
 """Starting and stopping the processes of a simulated mission (ROS-free).
 
 Every process gets its own session (process group), so stopping it also stops what it
-spawned (roslaunch's children, roscore's rosmaster and rosout). Stopping is SIGINT first
-(rosbag closes its bag cleanly on SIGINT), then SIGTERM, then SIGKILL, each with a timeout.
+spawned (roscore's rosmaster and rosout). Stopping is SIGINT first (rosbag closes its bag
+cleanly on SIGINT, roslaunch shuts its nodes down), then SIGTERM, then SIGKILL, each with a
+timeout. roslaunch puts every node in a session of its own, out of reach of the group
+signal; so the descendants are listed before stopping and any still alive afterwards are
+killed: a run never leaves a process behind.
 """
 import os
 import signal
@@ -68,7 +71,28 @@ class ProcessGroup:
         self.stop_all()
 
 
-def _stop(proc, timeouts=(8.0, 5.0, 5.0)):
+def _descendants(pid):
+    """PIDs of all living descendants of ``pid`` (Linux /proc)."""
+    children = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open("/proc/%s/stat" % entry) as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        children.setdefault(ppid, []).append(int(entry))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _stop(proc, timeouts=(20.0, 5.0, 5.0)):
+    family = _descendants(proc.pid)
     for sig, timeout in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), timeouts):
         if proc.poll() is not None:
             break
@@ -87,3 +111,8 @@ def _stop(proc, timeouts=(8.0, 5.0, 5.0)):
         pass
     if proc.poll() is None:
         proc.wait(timeout=5.0)
+    for pid in family:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
