@@ -13,6 +13,7 @@ import tempfile
 import threading
 import unittest
 
+import numpy as np
 import rospy
 import rostest
 
@@ -102,11 +103,18 @@ class MissionTest(unittest.TestCase):
         self.assertGreaterEqual(without, float(self.p["min_ratio_without"]) * with_est)
 
     def test_tau_hat_matches_link(self):
+        """tau_hat against the true closed loop: the emulator's down + up mean delay plus the
+        edge's own share (command stamp, taken before the solve, to the command on the edge
+        graph: the paper's d3), measured independently of the estimator from the edge bag."""
         run, window, _ = self._run(True)
         d = report_run.delay_summary(run, window)
-        truth = d["link"].get("closed_loop")
-        rospy.loginfo("delay summary: %s", d)
-        self.assertIsNotNone(truth, "link emulator's true mean missing")
+        link = d["link"].get("closed_loop")
+        self.assertIsNotNone(link, "link emulator's true mean missing")
+        cmd = run.get("cmd_stamped", "edge")
+        compute = float(np.median(cmd["bag_t"] - cmd["t"]))
+        truth = link + compute
+        rospy.loginfo("tau_hat %.1f ms; true closed loop %.1f ms = link %.1f ms + edge compute %.1f ms",
+                      1e3 * d["tau_hat_final"], 1e3 * truth, 1e3 * link, 1e3 * compute)
         self.assertAlmostEqual(d["tau_hat_final"], truth, delta=float(self.p["tau_tolerance"]) * truth)
 
     def test_throws_avoided(self):
