@@ -26,7 +26,7 @@ from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.model import ModelParams, rk4_step
 from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, StateInput
 from paced5g_control.nmpc import NmpcConfig
-from paced5g_control.odometry import OdometrySample
+from paced5g_control.odometry import OdometrySample, quaternion_to_euler_zyx
 from paced5g_control.solver_guard import MODE_OPTIMAL, MODE_UNCOMPENSATED, NmpcOptimizer
 from paced5g_control.trajectory import make_shape, sample_horizon
 
@@ -117,8 +117,6 @@ class SimPlant:
 
     def odometry(self, t):
         """The mocap sample due now, or None."""
-        from paced5g_control.odometry import quaternion_to_euler_zyx
-
         if not self.sim.mocap_due():
             return None
         _active, pos, q, vel = self.sim.sample_mocap()["uav"]

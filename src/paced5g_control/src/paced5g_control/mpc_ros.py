@@ -48,7 +48,7 @@ def reference_from_msg(msg):
                           np.array([_xyz(p.acceleration) for p in pts], dtype=float).reshape(-1, 3))
 
 
-def _state_msg(st, x, active, t_x):
+def _state_msg(st, x, active):
     m = PredictedState()
     m.header.frame_id = FRAME
     if st is not None:
@@ -71,11 +71,11 @@ def request_to_msg(req, stamp, state, obstacle, t_x, Ts):
     m.header.stamp = _time(stamp)
     m.header.frame_id = FRAME
     m.seq = int(req.seq)
-    m.uav = _state_msg(state, req.x0, True, t_x)
+    m.uav = _state_msg(state, req.x0, True)
     if req.obstacle_active:
-        m.obstacle = _state_msg(obstacle, np.r_[req.obstacle_pos, req.obstacle_vel], True, t_x)
+        m.obstacle = _state_msg(obstacle, np.r_[req.obstacle_pos, req.obstacle_vel], True)
     else:
-        m.obstacle = _state_msg(None, np.zeros(6), False, t_x)
+        m.obstacle = _state_msg(None, np.zeros(6), False)
     m.reference.header.stamp = _time(t_x)
     m.reference.header.frame_id = FRAME
     m.reference.dt = float(Ts)
