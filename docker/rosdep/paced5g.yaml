@@ -2,6 +2,8 @@
 # on a debian:bookworm image base (docker/install_deps.sh); Ubuntu uses rosdep's default sources.
 python3-cryptography:
   debian: [python3-cryptography]
+python3-matplotlib:
+  debian: [python3-matplotlib]
 python3-numpy:
   debian: [python3-numpy]
 python3-pytest:
