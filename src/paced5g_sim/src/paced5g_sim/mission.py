@@ -137,6 +137,7 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
 
         t0 = time.monotonic()
         wait_for(live, live_timeout, "commands and odometry to cross the link")
+        use0, t_use0 = pg.usage(), time.monotonic()
         log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, time.monotonic() - t0, spec.flight_time()))
         meta["live_wall_time"] = time.time()
         if on_live:
@@ -153,12 +154,23 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
                 next_print = time.monotonic() + 5.0
             time.sleep(0.2)
         meta["end_wall_time"] = time.time()
+        meta["resources"] = _resources(use0, pg.usage(), time.monotonic() - t_use0)
         for name in ("rosbag_edge", "rosbag_onboard"):  # close the bags first, cleanly
             pg.stop(name)
     meta["link"] = _read_json(link_stats)
     with open(os.path.join(run_dir, "run.yaml"), "w") as f:
         yaml.safe_dump(meta, f, sort_keys=False)
     return meta
+
+
+def _resources(before, after, seconds):
+    """Per process over the flight: CPU as % of one core, and peak RSS (since its start)."""
+    rows = []
+    for name in sorted(after):
+        cpu = after[name][0] - before.get(name, (0.0, 0.0))[0]
+        rows.append({"process": name, "cpu_percent": round(100.0 * cpu / max(seconds, 1e-9), 1),
+                     "rss_peak_mib": round(after[name][1], 1)})
+    return rows
 
 
 def _pkg_dir(pkg):

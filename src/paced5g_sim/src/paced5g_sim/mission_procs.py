@@ -32,6 +32,37 @@ def wait_for(predicate, timeout, what, interval=0.05):
         time.sleep(interval)
 
 
+def _proc_name(pid):
+    """A ROS node's __name:=, else the program name."""
+    try:
+        with open("/proc/%d/cmdline" % pid, "rb") as f:
+            argv = [a.decode("utf-8", "replace") for a in f.read().split(b"\0") if a]
+    except OSError:
+        return None
+    for a in argv:
+        if a.startswith("__name:="):
+            return a[len("__name:="):]
+    prog = [os.path.basename(a) for a in argv[:3]]
+    if prog and prog[0].startswith("python") and len(prog) > 1:
+        return prog[2] if prog[1] == "-m" and len(prog) > 2 else prog[1]
+    return prog[0] if prog else None
+
+
+def resource_usage(pid):
+    """(cpu seconds so far, peak RSS in MiB) of one living process, or None."""
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/%d/status" % pid) as f:
+            hwm = [ln for ln in f if ln.startswith("VmHWM:")]
+    except OSError:
+        return None
+    ticks = os.sysconf("SC_CLK_TCK")
+    cpu = (int(fields[11]) + int(fields[12])) / float(ticks)   # utime + stime
+    rss = int(hwm[0].split()[1]) / 1024.0 if hwm else 0.0
+    return cpu, rss
+
+
 class ProcessGroup:
     """A set of named child processes stopped together, newest first."""
 
@@ -46,6 +77,18 @@ class ProcessGroup:
                                 stdin=subprocess.DEVNULL, start_new_session=True)
         self.procs.append((name, proc, log))
         return proc
+
+    def usage(self):
+        """Per process of the group and its descendants, alive now: name -> (cpu s, peak RSS MiB)."""
+        out = {}
+        for group, p, _ in self.procs:
+            for pid in [p.pid] + _descendants(p.pid):
+                name, use = _proc_name(pid), resource_usage(pid)
+                if name and use:
+                    name = "%s/%s" % (group, name.rstrip("0123456789_"))
+                    prev = out.get(name, (0.0, 0.0))
+                    out[name] = (prev[0] + use[0], max(prev[1], use[1]))
+        return out
 
     def dead(self):
         """Names and exit codes of processes that ended on their own."""

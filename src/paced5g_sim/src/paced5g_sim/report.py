@@ -337,6 +337,7 @@ class Report:
         md += ["", "## Per run"]
         for run in self.runs:
             md += [""] + self._run_details(run)
+        md += self._resources()
         if self.fig_paths:
             md += ["", "## Figures"]
             for caption, fname in self.fig_paths:
@@ -346,6 +347,32 @@ class Report:
             md += ["", "## Not computed", ""]
             for name, items in missing:
                 md += ["- %s: %s" % (name, item) for item in items]
+        return md
+
+
+    def _resources(self):
+        """CPU and peak memory per process, as the mission runner measured them (run.yaml)."""
+        runs = [r for r in self.runs if isinstance(r.meta.get("resources"), list) and r.meta["resources"]]
+        if not runs:
+            return []
+        md = ["", "## CPU and memory per process", "",
+              "CPU over the flight in % of one core (the machine has %d); peak RSS since the process "
+              "started. `edge/*` is the edge graph (its master included when the runner started it)." % os.cpu_count(),
+              "", "| run | edge CPU % | edge peak RSS sum (MiB) | all CPU % | busiest processes |", "|---|---|---|---|---|"]
+        for run in runs:
+            rows = [r for r in run.meta["resources"] if isinstance(r, dict)]
+            edge = [r for r in rows if str(r.get("process", "")).startswith(("edge/", "roscore_edge/"))]
+            top = sorted(rows, key=lambda r: -float(r.get("cpu_percent", 0)))[:4]
+            md.append("| %s | %.1f | %.0f | %.1f | %s |" % (
+                run.name, sum(float(r.get("cpu_percent", 0)) for r in edge),
+                sum(float(r.get("rss_peak_mib", 0)) for r in edge),
+                sum(float(r.get("cpu_percent", 0)) for r in rows),
+                ", ".join("%s %.0f%%" % (r.get("process"), float(r.get("cpu_percent", 0))) for r in top)))
+        run = runs[0]
+        md += ["", "Per process, %s:" % run.name, "", "| process | CPU % | peak RSS (MiB) |", "|---|---|---|"]
+        for r in run.meta["resources"]:
+            if isinstance(r, dict):
+                md.append("| %s | %s | %s |" % (r.get("process"), r.get("cpu_percent"), r.get("rss_peak_mib")))
         return md
 
 
