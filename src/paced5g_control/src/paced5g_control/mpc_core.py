@@ -64,6 +64,7 @@ class MpcConfig:
     """The ``mpc`` mapping of config/mpc.yaml (SI units)."""
 
     rate: float = 30.0               # control rate [Hz]; Ts of the NMPC should be 1/rate
+    wait_for_state: float = 0.012    # a step waits this long for a fresh prediction (0: plain timer) [s]
     time_budget: float = 0.025       # optimizer call timeout [s] (then the fallback is sent)
     state_max_age: float = 0.25      # a prediction made longer ago than this is stale [s]
     reference_max_age: float = 1.0   # an older reference is stale: its end point is held [s]
@@ -90,6 +91,8 @@ class MpcConfig:
                 setattr(cfg, f.name, v)
         if not (cfg.rate > 0 and cfg.time_budget > 0 and cfg.state_max_age > 0):
             raise ValueError("mpc: rate, time_budget and state_max_age must be positive")
+        if not 0.0 <= cfg.wait_for_state < 1.0 / cfg.rate:
+            raise ValueError("mpc: wait_for_state must be in [0, 1/rate)")
         return cfg
 
 
