@@ -147,15 +147,27 @@ def _stop(proc, timeouts=(20.0, 5.0, 5.0)):
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             continue
-    # reap stragglers of the group (children that ignored the signal)
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
-    if proc.poll() is None:
-        proc.wait(timeout=5.0)
-    for pid in family:
+    # The leader may end before its children are done (rosbag's wrapper exits on SIGINT while
+    # its recorder still closes the bag): give the family time to finish, then kill what is left.
+    _wait_gone(family, timeouts[0])
+    for pid in family + ([proc.pid] if proc.poll() is None else []):
         try:
             os.kill(pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
+    if proc.poll() is None:
+        proc.wait(timeout=5.0)
+
+
+def _alive(pid):
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _wait_gone(pids, timeout):
+    deadline = time.monotonic() + timeout
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)

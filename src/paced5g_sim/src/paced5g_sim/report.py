@@ -356,7 +356,7 @@ class Report:
         if not runs:
             return []
         md = ["", "## CPU and memory per process", "",
-              "CPU over the flight in % of one core (the machine has %d); peak RSS since the process "
+              "CPU over the flight in %% of one core (the machine has %d); peak RSS since the process "
               "started. `edge/*` is the edge graph (its master included when the runner started it)." % os.cpu_count(),
               "", "| run | edge CPU % | edge peak RSS sum (MiB) | all CPU % | busiest processes |", "|---|---|---|---|---|"]
         for run in runs:
