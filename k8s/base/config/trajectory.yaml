@@ -6,6 +6,7 @@ trajectory_generator:
   extra_points: 15    # beyond the horizon, so the MPC can align a delayed state without extrapolating
   shape: fast_circle  # circle (paper: w = 0.05 rad/s), fast_circle, hover, figure_eight, waypoints
   hold: 0.0           # hold the first point this long before the shape starts (take-off) [s]
+  start_on: cmd_stamped  # the shape's clock starts at the first message on this topic ("" = at node start)
   radius: 1.0         # [m] (figure_eight: half the width of the eight)
   speed: 0.5          # fast_circle tangential speed; figure_eight: r w (its speed is 0.66x..1.41x this) [m/s]
   center: [0.0, 0.0]  # [m]

@@ -111,7 +111,7 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
         pg.start("link_emulator", [sys.executable, _node("paced5g_sim", "link_emulator"),
                                    "--profile", spec.link_profile, "--listen", "127.0.0.1:%d" % link_port,
                                    "--edge", "127.0.0.1:%d" % tunnel_port, "--seed", str(spec.seed),
-                                   "--stats-file", link_stats], base_env)
+                                   "--stats-file", link_stats, "--stats-period", "0.5"], base_env)
         edge_args = dict(compensation=spec.compensation, predictor=spec.predictor, solver=spec.solver,
                          shape=spec.shape, hold=spec.hold, key_file=key_file,
                          tunnel_listen="127.0.0.1:%d" % tunnel_port)
@@ -128,15 +128,23 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
         pg.start("edge", ["roslaunch", "--wait", "paced5g_control", "edge.launch"] + _launch_args(edge_args),
                  edge_env)
 
+        seen = []  # (time, datagrams delivered down) samples
+
         def live():
+            """Commands flow: the down direction carries >= 20 datagrams/s over a second (the
+            tunnel's keepalive replies alone are 2/s), and odometry comes up."""
             dead = pg.dead()
             if dead:
                 raise RuntimeError("%s ended during start-up (logs in %s)" % (dead, logs))
             s = _read_json(link_stats) or {}
-            return all((s.get(d) or {}).get("delivered", 0) > 0 for d in ("up", "down"))
+            up, down = ((s.get(d) or {}).get("delivered", 0) for d in ("up", "down"))
+            now = time.monotonic()
+            seen.append((now, down))
+            old = [c for t, c in seen if now - t >= 1.0]
+            return up > 0 and bool(old) and down - old[-1] >= 20
 
         t0 = time.monotonic()
-        wait_for(live, live_timeout, "commands and odometry to cross the link")
+        wait_for(live, live_timeout, "commands and odometry to cross the link", interval=0.2)
         use0, t_use0 = pg.usage(), time.monotonic()
         log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, time.monotonic() - t0, spec.flight_time()))
         meta["live_wall_time"] = time.time()
