@@ -174,6 +174,13 @@ class Report:
                              "%s vs %s (%+.1f%%)" % (_f(m["delay"]["tau_hat_final"], 1e3, 1, " ms"),
                                                      _f(m["delay"]["link"]["closed_loop"], 1e3, 1, " ms"), 100 * rel),
                              _ok(abs(rel) <= TARGET_TAU_REL)))
+            rel_cl = m["delay"].get("tau_hat_rel_error_closed_loop")
+            if rel_cl is not None:
+                rows.append(("%s: tau_hat within 10%% of link + the edge's own share (d3)" % run.name,
+                             "%s vs %s + %s (%+.1f%%)" % (_f(m["delay"]["tau_hat_final"], 1e3, 1, " ms"),
+                                                          _f(m["delay"]["link"]["closed_loop"], 1e3, 1, " ms"),
+                                                          _f(m["delay"]["edge_share"], 1e3, 1, " ms"), 100 * rel_cl),
+                             _ok(abs(rel_cl) <= TARGET_TAU_REL)))
             rate = (m["commands"].get("edge") or {}).get("mean")
             if rate is not None:
                 rows.append(("%s: cmd_stamped at 30 +- 2 Hz" % run.name, _f(rate, 1, 2, " Hz"),

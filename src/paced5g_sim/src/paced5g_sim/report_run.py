@@ -504,6 +504,15 @@ def delay_summary(run, window=None):
     out["method"] = most_common(d["method"])
     if link["closed_loop"]:
         out["tau_hat_rel_error"] = (out["tau_hat_final"] - link["closed_loop"]) / link["closed_loop"]
+        # The loop-back also carries the edge's own share (the paper's d3: the stamp is taken
+        # before the solve), measured here without the estimator: the edge recorder's receipt
+        # of each command minus its stamp.
+        cmd = run.get("cmd_stamped", "edge")
+        if cmd is not None and len(cmd["t"]) and "bag_t" in cmd:
+            out["edge_share"] = float(np.median(cmd["bag_t"] - cmd["t"]))
+            out["closed_loop_truth"] = link["closed_loop"] + out["edge_share"]
+            out["tau_hat_rel_error_closed_loop"] = (out["tau_hat_final"] - out["closed_loop_truth"]) / \
+                out["closed_loop_truth"]
     return out
 
 

@@ -13,7 +13,6 @@ import tempfile
 import threading
 import unittest
 
-import numpy as np
 import rospy
 import rostest
 
@@ -108,14 +107,12 @@ class MissionTest(unittest.TestCase):
         graph: the paper's d3), measured independently of the estimator from the edge bag."""
         run, window, _ = self._run(True)
         d = report_run.delay_summary(run, window)
-        link = d["link"].get("closed_loop")
-        self.assertIsNotNone(link, "link emulator's true mean missing")
-        cmd = run.get("cmd_stamped", "edge")
-        compute = float(np.median(cmd["bag_t"] - cmd["t"]))
-        truth = link + compute
-        rospy.loginfo("tau_hat %.1f ms; true closed loop %.1f ms = link %.1f ms + edge compute %.1f ms",
-                      1e3 * d["tau_hat_final"], 1e3 * truth, 1e3 * link, 1e3 * compute)
-        self.assertAlmostEqual(d["tau_hat_final"], truth, delta=float(self.p["tau_tolerance"]) * truth)
+        self.assertIn("closed_loop_truth", d, "link emulator's true mean or the edge bag's commands missing")
+        rospy.loginfo("tau_hat %.1f ms; true closed loop %.1f ms = link %.1f ms + edge share %.1f ms",
+                      1e3 * d["tau_hat_final"], 1e3 * d["closed_loop_truth"], 1e3 * d["link"]["closed_loop"],
+                      1e3 * d["edge_share"])
+        self.assertAlmostEqual(d["tau_hat_final"], d["closed_loop_truth"],
+                               delta=float(self.p["tau_tolerance"]) * d["closed_loop_truth"])
 
     def test_throws_avoided(self):
         run, _, _ = self._run(True, "scenario2")

@@ -282,6 +282,9 @@ def test_delay_rate_and_solver_summaries(runs):
     d = report_run.delay_summary(run)
     assert d["link"]["closed_loop"] == pytest.approx(0.062)
     assert d["tau_hat_rel_error"] == pytest.approx(0.067 / 0.062 - 1.0)
+    # the edge's own share: commands recorded 4 ms after their stamps
+    assert d["edge_share"] == pytest.approx(0.004, abs=1e-6)
+    assert d["tau_hat_rel_error_closed_loop"] == pytest.approx(0.067 / 0.066 - 1.0, abs=1e-4)
     assert d["tau_new"]["mean"] == pytest.approx(0.067, abs=0.001)
     c = report_run.command_rate(run)
     assert c["edge"]["mean"] == pytest.approx(30.0, rel=1e-3)
