@@ -50,12 +50,13 @@ def _proc_name(pid):
 
 def resource_usage(pid):
     """(cpu seconds so far, peak RSS in MiB) of one living process, or None."""
+    fields = _stat(pid)
     try:
-        with open("/proc/%d/stat" % pid) as f:
-            fields = f.read().rsplit(")", 1)[1].split()
         with open("/proc/%d/status" % pid) as f:
             hwm = [ln for ln in f if ln.startswith("VmHWM:")]
     except OSError:
+        return None
+    if not fields:
         return None
     ticks = os.sysconf("SC_CLK_TCK")
     cpu = (int(fields[11]) + int(fields[12])) / float(ticks)   # utime + stime
@@ -114,18 +115,22 @@ class ProcessGroup:
         self.stop_all()
 
 
+def _stat(pid):
+    """The fields of /proc/<pid>/stat after the command name (index 0 is the state), or None."""
+    try:
+        with open("/proc/%s/stat" % pid) as f:
+            return f.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
 def _descendants(pid):
     """PIDs of all living descendants of ``pid`` (Linux /proc)."""
     children = {}
     for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open("/proc/%s/stat" % entry) as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-        except (OSError, ValueError, IndexError):
-            continue
-        children.setdefault(ppid, []).append(int(entry))
+        fields = _stat(entry) if entry.isdigit() else None
+        if fields:
+            children.setdefault(int(fields[1]), []).append(int(entry))
     out, todo = [], [pid]
     while todo:
         for c in children.get(todo.pop(), []):
@@ -160,11 +165,8 @@ def _stop(proc, timeouts=(20.0, 5.0, 5.0)):
 
 
 def _alive(pid):
-    try:
-        with open("/proc/%d/stat" % pid) as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
+    fields = _stat(pid)
+    return bool(fields) and fields[0] != "Z"
 
 
 def _wait_gone(pids, timeout):
