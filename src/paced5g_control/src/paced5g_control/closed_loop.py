@@ -24,7 +24,7 @@ import numpy as np
 
 from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.model import ModelParams, rk4_step
-from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, StateInput
+from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, state_input
 from paced5g_control.nmpc import NmpcConfig
 from paced5g_control.odometry import OdometrySample, quaternion_to_euler_zyx
 from paced5g_control.solver_guard import MODE_OPTIMAL, MODE_UNCOMPENSATED, NmpcOptimizer
@@ -217,10 +217,8 @@ def run(cfg, model=None, optimizer=None):
                 if obs is not None:
                     est.on_obstacle_odometry(obs, te)
                 pu, po = est.predict_uav(te), est.predict_obstacle(te)
-                core.on_state(StateInput(pu.x, pu.tau, pu.measurement_stamp, pu.measurement_received, te,
-                                         pu.active, pu.predictor))
-                core.on_obstacle(StateInput(po.x, po.tau, po.measurement_stamp, po.measurement_received, te,
-                                            po.active, po.predictor))
+                core.on_state(state_input(pu, te))
+                core.on_obstacle(state_input(po, te))
                 if pu.active and pu.tau > 0:
                     preds.append((pu.measurement_stamp + pu.tau, pu.x[0:3].copy()))
         # 2. the MPC's tick

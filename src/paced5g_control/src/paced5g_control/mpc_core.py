@@ -48,6 +48,15 @@ StateInput.__doc__ = ("A PredictedState as numbers: x ndarray(8) (obstacle: [p, 
                       "measurement_stamp [s source clock], measurement_received and made_at [s edge], "
                       "active, predictor name.")
 
+
+
+def state_input(prediction, made_at):
+    """StateInput of an estimation_core.Prediction published at ``made_at`` [s edge]: the MPC's
+    side of the uav/ and obstacle/predicted_state topics, without the message in between."""
+    p = prediction
+    return StateInput(p.x, p.tau, p.measurement_stamp, p.measurement_received, made_at, p.active, p.predictor)
+
+
 ReferenceInput = collections.namedtuple("ReferenceInput", "stamp dt positions velocities accelerations")
 ReferenceInput.__doc__ = "A ReferenceHorizon: stamp of points[0] [s edge], dt [s], three (M, 3) arrays."
 
