@@ -16,8 +16,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- the NMPC's thrust bounds use the one cmd_vel / Förster conversion (paced5g_tunnel.crazyflie_cmd) -->
-  <exec_depend>paced5g_tunnel</exec_depend>
   <!-- casadi comes from PyPI (requirements.txt): it has no rosdep key on Debian 12 -->
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -2,6 +2,8 @@ cmake_minimum_required(VERSION 3.0.2)
 project(paced5g_msgs)
 
 find_package(catkin REQUIRED COMPONENTS geometry_msgs message_generation std_msgs)
+# src/paced5g_msgs: the plain-Python conventions that ship with the messages (modes, cmd_vel map, ...)
+catkin_python_setup()
 
 add_message_files(
   FILES

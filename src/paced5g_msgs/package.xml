@@ -7,8 +7,10 @@
   <license>BSD-3-Clause</license>
 
   <buildtool_depend>catkin</buildtool_depend>
+  <buildtool_depend>python3-setuptools</buildtool_depend>
   <build_depend>message_generation</build_depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <exec_depend>message_runtime</exec_depend>
+  <test_depend>python3-pytest</test_depend>
 </package>

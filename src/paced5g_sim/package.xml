@@ -15,6 +15,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>paced5g_tunnel</exec_depend>
+  <!-- the ROS-free closed loop drives the edge's own core modules -->
+  <exec_depend>paced5g_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rospkg</exec_depend>
@@ -23,6 +25,5 @@
   <exec_depend>rosbag</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>rostest</test_depend>
-  <test_depend>paced5g_control</test_depend>
   <test_depend>python3-pytest</test_depend>
 </package>

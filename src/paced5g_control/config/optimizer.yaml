@@ -35,7 +35,7 @@ nmpc:
   Q_u: [10.0, 1.0, 1.0]   # input minus u^r
   input_reference: hover  # hover (the paper's "u + G") | feedforward (input of the reference acceleration)
   thrust_min_pwm: 10000   # F bounds as the Crazyflie's motor command, converted with Förster's map
-  thrust_max_pwm: 60000   # (paced5g_tunnel.crazyflie_cmd): 0.052 N .. 0.557 N
+  thrust_max_pwm: 60000   # (paced5g_msgs.crazyflie_cmd): 0.052 N .. 0.557 N
   angle_max: 0.4363       # |phi_d|, |theta_d| [rad] (25 deg; the driver clamps at 30)
   dphi_max: 0.1           # |phi_d,j - phi_d,j-1| per step [rad] (eq. 17)
   dtheta_max: 0.1         # (eq. 18)

@@ -28,9 +28,9 @@ import xmlrpc.client
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
+from paced5g_msgs.crazyflie_cmd import thrust_to_pwm  # noqa: E402
 from paced5g_sim.scenario import load as load_scenario  # noqa: E402
 from paced5g_sim.sim import CrazyflieSim, load_config  # noqa: E402
-from paced5g_tunnel.crazyflie_cmd import thrust_to_pwm  # noqa: E402
 
 
 def bench_core(seconds=10.0):

@@ -233,7 +233,7 @@ def probe_onboard(args):
     rospy.init_node("bench_onboard_probe")
     from geometry_msgs.msg import Twist
 
-    from paced5g_tunnel.crazyflie_cmd import pwm_to_thrust
+    from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
 
     lat, stamps, vel_arrival = [], {}, {}
     back = rospy.Publisher("cmd_old", ControlStamped, queue_size=100) if args.loopback else None

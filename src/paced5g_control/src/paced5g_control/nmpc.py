@@ -41,17 +41,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from paced5g_control.model import NU, NX, dynamics, rk4_step
+from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
 
 NZ = NX + NU      # augmented state z = [x, u_prev]
 NV = NU + 1       # stage variables besides z: u and the obstacle slack s
 NG_STAGE = 3      # stage constraints: obstacle, roll rate, pitch rate
 FAR_AWAY = 1.0e3  # [m] where an absent obstacle is put (its constraint is switched off as well)
 
-# Crazyflie 2.x thrust range through the shared cmd_vel convention (Förster's map).
-try:
-    from paced5g_tunnel.crazyflie_cmd import PWM_MAX_DRIVER, pwm_to_thrust
-except ImportError:  # pragma: no cover - paced5g_tunnel is part of the workspace
-    PWM_MAX_DRIVER, pwm_to_thrust = None, None
 
 
 def _vec(values, n, name):
@@ -94,13 +90,11 @@ class NmpcConfig:
         """From the ``nmpc`` mapping of config/optimizer.yaml; unknown keys are an error.
 
         ``thrust_min_pwm`` / ``thrust_max_pwm`` (16-bit motor command) are converted to newtons
-        with paced5g_tunnel.crazyflie_cmd, the project's one thrust map.
+        with paced5g_msgs.crazyflie_cmd, the project's one thrust map.
         """
         d = dict(d or {})
         for key, attr in (("thrust_min_pwm", "thrust_min"), ("thrust_max_pwm", "thrust_max")):
             if key in d:
-                if pwm_to_thrust is None:
-                    raise ValueError("%s needs paced5g_tunnel.crazyflie_cmd" % key)
                 d[attr] = pwm_to_thrust(float(d.pop(key)))
         fields = set(cls.__dataclass_fields__)
         unknown = sorted(set(d) - fields)

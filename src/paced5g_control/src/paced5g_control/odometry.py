@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from paced5g_msgs.rotations import quaternion_to_euler_zyx
+
 OdometrySample = collections.namedtuple("OdometrySample", "stamp position velocity roll pitch yaw active")
 OdometrySample.__doc__ = ("One odometry: stamp [s, source clock], position [m] and world velocity [m/s] "
                           "(ndarray(3)), roll, pitch, yaw [rad] (ZYX), active (bool).")
@@ -20,23 +22,6 @@ def stamp_to_sec(t):
     """A genpy/rospy Time (``to_sec``), or anything float() accepts, in seconds."""
     to_sec = getattr(t, "to_sec", None)
     return float(to_sec()) if to_sec is not None else float(t)
-
-
-def quaternion_to_euler_zyx(x, y, z, w):
-    """(roll, pitch, yaw) [rad] of a unit quaternion, ZYX convention (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def euler_zyx_to_quaternion(roll, pitch, yaw=0.0):
-    """(x, y, z, w) of the ZYX Euler angles [rad]; inverse of :func:`quaternion_to_euler_zyx`."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def odometry_from_msg(msg):

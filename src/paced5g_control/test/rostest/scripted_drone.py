@@ -16,8 +16,8 @@ import rospy
 from nav_msgs.msg import Odometry
 
 from paced5g_control.model import ModelParams, integrate
-from paced5g_control.odometry import euler_zyx_to_quaternion
 from paced5g_msgs.msg import ControlStamped, SimGroundTruth
+from paced5g_msgs.rotations import euler_zyx_to_quaternion
 
 
 def odom(stamp, x, child):

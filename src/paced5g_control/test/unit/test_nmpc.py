@@ -31,7 +31,7 @@ def check_bounds(U, u_prev, cfg):
 
 
 def test_config_uses_the_crazyflie_thrust_map_and_rejects_unknown_keys():
-    cc = pytest.importorskip("paced5g_tunnel.crazyflie_cmd")
+    cc = pytest.importorskip("paced5g_msgs.crazyflie_cmd")
     cfg = NmpcConfig.from_dict({"thrust_max_pwm": 60000, "thrust_min_pwm": 10000})
     assert cfg.thrust_max == pytest.approx(cc.pwm_to_thrust(60000)) == pytest.approx(0.5568, abs=1e-3)
     assert cfg.thrust_min == pytest.approx(cc.pwm_to_thrust(10000))

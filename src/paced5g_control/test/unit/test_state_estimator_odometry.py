@@ -4,13 +4,8 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from paced5g_control.odometry import (
-    euler_zyx_to_quaternion,
-    odometry_from_msg,
-    quaternion_to_euler_zyx,
-    stamp_to_sec,
-    state_vector,
-)
+from paced5g_control.odometry import odometry_from_msg, stamp_to_sec, state_vector
+from paced5g_msgs.rotations import euler_zyx_to_quaternion, quaternion_to_euler_zyx
 
 
 def fake_odometry(stamp=1.5, p=(0.1, 0.2, 0.8), v=(0.5, -0.3, 0.1), rpy=(0.1, -0.2, 0.3), cov0=0.0, q=None):

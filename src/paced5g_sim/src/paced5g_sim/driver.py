@@ -4,7 +4,7 @@ crazyflie_ros ``cmdVelChanged``: roll = linear.y, pitch = -linear.x (the firmwar
 pitch is nose-up positive), yawrate = angular.z, thrust = min(max(linear.z, 0), 60000) cast
 to uint16. The firmware then negates the legacy pitch back, so at yaw 0 a positive linear.x
 accelerates toward +x world and a positive linear.y (roll) toward -y (see
-paced5g_tunnel.crazyflie_cmd, the one conversion shared with the onboard tunnel).
+paced5g_msgs.crazyflie_cmd, the one conversion shared with the onboard tunnel).
 
 Bad commands, and what happens to them here (each case counted in ``counts``):
   * any non-finite field (NaN, +-inf): REJECTED, the whole command is dropped and does not
@@ -23,7 +23,7 @@ Bad commands, and what happens to them here (each case counted in ``counts``):
 import math
 from collections import namedtuple
 
-from paced5g_tunnel.crazyflie_cmd import ANGLE_MAX_DEG, PWM_MAX_DRIVER
+from paced5g_msgs.crazyflie_cmd import ANGLE_MAX_DEG, PWM_MAX_DRIVER
 
 # The legacy CRTP setpoint the firmware receives: degrees, legacy (nose-up) pitch, uint16 thrust.
 LegacySetpoint = namedtuple("LegacySetpoint", "roll pitch yawrate thrust")

@@ -15,9 +15,9 @@
 import math
 from dataclasses import dataclass
 
+from paced5g_msgs.crazyflie_cmd import pwm_to_motor_thrust
+from paced5g_msgs.params import from_mapping
 from paced5g_sim import physics
-from paced5g_sim.params import from_mapping
-from paced5g_tunnel.crazyflie_cmd import pwm_to_motor_thrust
 
 MIN_THRUST = 1000      # below this the legacy commander stops the motors
 MAX_THRUST = 60000     # the legacy commander's cap

@@ -10,7 +10,7 @@ import math
 import random
 from dataclasses import dataclass
 
-from paced5g_sim.params import from_mapping
+from paced5g_msgs.params import from_mapping
 
 
 @dataclass

@@ -30,8 +30,9 @@ State (a flat list of 17 floats, plain Python for speed: numpy costs ~1 us per c
 import math
 from dataclasses import dataclass
 
-from paced5g_sim.params import from_mapping
-from paced5g_tunnel.crazyflie_cmd import PWM_MAX, pwm_to_motor_thrust
+from paced5g_msgs.crazyflie_cmd import PWM_MAX, pwm_to_motor_thrust
+from paced5g_msgs.params import from_mapping
+from paced5g_msgs.rotations import euler_zyx_to_quaternion, quaternion_to_euler_zyx
 
 IP, IV, IQ, IW, IR = 0, 3, 6, 10, 13
 NSTATE = 17
@@ -148,22 +149,14 @@ def rk4_step(s, omega_cmd, p, dt):
 
 
 def euler_zyx(s):
-    """(roll, pitch, yaw) [rad] of the state's attitude, ZYX convention."""
-    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    sp = 2.0 * (qw * qy - qz * qx)
-    pitch = math.asin(1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return roll, pitch, yaw
+    """(roll, pitch, yaw) [rad] of the state's attitude (stored w, x, y, z), ZYX convention."""
+    return quaternion_to_euler_zyx(s[7], s[8], s[9], s[6])
 
 
 def quat_from_euler(roll, pitch, yaw):
-    """Quaternion (w, x, y, z) of ZYX Euler angles [rad]."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
-            cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr)
+    """Quaternion (w, x, y, z), the state's order, of ZYX Euler angles [rad]."""
+    x, y, z, w = euler_zyx_to_quaternion(roll, pitch, yaw)
+    return w, x, y, z
 
 
 def mix(thrust_per_motor, tx, ty, tz, p):

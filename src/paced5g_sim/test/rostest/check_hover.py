@@ -13,8 +13,8 @@ import rospy
 import rostest
 from geometry_msgs.msg import Twist
 
+from paced5g_msgs.crazyflie_cmd import thrust_to_pwm
 from paced5g_msgs.msg import SimGroundTruth
-from paced5g_tunnel.crazyflie_cmd import thrust_to_pwm
 
 
 class HoverTest(unittest.TestCase):

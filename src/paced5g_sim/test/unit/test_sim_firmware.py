@@ -4,10 +4,10 @@ import random
 
 import pytest
 
+from paced5g_msgs import crazyflie_cmd as cc
 from paced5g_sim.driver import COUNTERS, cmd_vel_to_setpoint, new_counts
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.sim import CrazyflieSim, load_config
-from paced5g_tunnel import crazyflie_cmd as cc
 
 CFG, _ = load_config()
 HOVER = round(cc.thrust_to_pwm(CFG.physics.mass * CFG.physics.gravity))

@@ -5,10 +5,10 @@ import os
 import pytest
 import yaml
 
+from paced5g_msgs import crazyflie_cmd as cc
 from paced5g_sim import physics
 from paced5g_sim.firmware import Firmware, FirmwareParams
 from paced5g_sim.sim import load_config
-from paced5g_tunnel import crazyflie_cmd as cc
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CFG, _ = load_config()

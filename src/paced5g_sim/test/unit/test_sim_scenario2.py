@@ -4,9 +4,9 @@ import math
 
 import pytest
 
+from paced5g_msgs.crazyflie_cmd import command_to_twist_fields
 from paced5g_sim.scenario import load
 from paced5g_sim.sim import CrazyflieSim, load_config
-from paced5g_tunnel.crazyflie_cmd import command_to_twist_fields
 
 CFG, _ = load_config()
 HOLD, R, SPEED, Z = 3.0, 1.0, 0.5, 0.8

@@ -3,9 +3,9 @@ import math
 
 import pytest
 
+from paced5g_msgs import crazyflie_cmd as cc
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.sim import CrazyflieSim, load_config
-from paced5g_tunnel import crazyflie_cmd as cc
 
 CFG, _ = load_config()
 HOVER = round(cc.thrust_to_pwm(CFG.physics.mass * CFG.physics.gravity))

@@ -10,7 +10,7 @@
 
 Outputs are the cmd_vel field dicts of ``crazyflie_cmd.command_to_twist_fields``.
 """
-from paced5g_tunnel import crazyflie_cmd
+from paced5g_msgs import crazyflie_cmd
 from paced5g_tunnel.failsafe import FailsafeParams, LinkLossFailsafe
 
 UNLOCK = "unlock"

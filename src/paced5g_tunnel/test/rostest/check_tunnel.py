@@ -24,8 +24,9 @@ import rospy
 import rostest
 from nav_msgs.msg import Odometry
 
+from paced5g_msgs import crazyflie_cmd
 from paced5g_msgs.msg import ControlStamped, TunnelStats
-from paced5g_tunnel import crazyflie_cmd, keyfile
+from paced5g_tunnel import keyfile
 
 PKG = "paced5g_tunnel"
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from paced5g_tunnel import crazyflie_cmd as cf
+from paced5g_msgs import crazyflie_cmd as cf
 from paced5g_tunnel.failsafe import BLIND, CUT, DESCEND, HOLD, FailsafeParams, LinkLossFailsafe
 from paced5g_tunnel.onboard import EDGE, FAILSAFE, IDLE, UNLOCK, ZERO_TWIST, CommandArbiter
 

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from paced5g_tunnel import crazyflie_cmd as cf
+from paced5g_msgs import crazyflie_cmd as cf
 
 
 def test_hover_command_near_36300_for_27g():

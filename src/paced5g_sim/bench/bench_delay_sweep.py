@@ -1,5 +1,5 @@
 """Tracking error against a constant closed-loop delay, with compensation off, the paper's
-predictor and the rollout predictor (ROS-free closed loop, paced5g_control.closed_loop).
+predictor and the rollout predictor (ROS-free closed loop, paced5g_sim.closed_loop).
 
 The fast circle (1 m at 0.5 m/s) is flown for --duration seconds per case with the default
 solver; the delay is split evenly between the uplink (odometry, loop-back) and the downlink
@@ -9,18 +9,18 @@ rigid body, rotors, firmware attitude loop and noisy mocap). Prints, per plant, 
 tracking error after --settle seconds [cm] (with the predictors' own position estimation RMS
 [cm] in brackets), marks unstable runs, and checks the targets on the rollout column.
 
-    python src/paced5g_control/bench/bench_delay_sweep.py [--plants model,sim] [--delays 0,33,67,...]
+    python src/paced5g_sim/bench/bench_delay_sweep.py [--plants model,sim] [--delays 0,33,67,...]
 """
 import argparse
 import os
 import sys
 import time
 
-from paced5g_control.closed_loop import LoopConfig, run, sim_available
 from paced5g_control.model import ModelParams
 from paced5g_control.nmpc import NmpcConfig
 from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.solvers import DEFAULT_SOLVER
+from paced5g_sim.closed_loop import LoopConfig, run
 
 PREDICTORS = ("none", "paper", "rollout")
 STABLE_MAX_ERROR = 0.5   # [m] a run whose error ever exceeds this after settling counts as unstable
@@ -36,9 +36,6 @@ def main(argv=None):
     args = ap.parse_args(argv)
     delays = [float(d) / 1e3 for d in args.delays.split(",")]
     plants = [p for p in args.plants.split(",") if p]
-    if "sim" in plants and not sim_available():
-        print("# paced5g_sim not importable: the sim plant is skipped")
-        plants.remove("sim")
     model = ModelParams()
     opt = NmpcOptimizer(NmpcConfig(), model, DEFAULT_SOLVER, {"codegen": not args.no_codegen})
     print("# bench_delay_sweep: %s, load average %s, %.0f s flights (RMS after %.0f s), fast circle, solver %s"

@@ -8,7 +8,7 @@ fallback commands sent), closed-loop RMS tracking error, the true closest approa
 and the worst true penetration of the safety sphere r_s + r_d, the worst penetration the
 solver itself predicted, and the excess over the input and rate bounds; then the targets.
 
-    python src/paced5g_control/bench/bench_solvers.py [--solvers panoc,ipopt,rti_hpipm] [--duration 20]
+    python src/paced5g_sim/bench/bench_solvers.py [--solvers panoc,ipopt,rti_hpipm] [--duration 20]
 
 IPOPT and the RTI use generated, compiled code (cached: the first run compiles for ~1 min);
 PANOC is interpreted (see paced5g_control.solvers).
@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from paced5g_control.closed_loop import LoopConfig, run
 from paced5g_control.model import ModelParams
 from paced5g_control.nmpc import NmpcConfig
 from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.solvers import DEFAULT_SOLVER
+from paced5g_sim.closed_loop import LoopConfig, run
 
 CROSSING = {"t_cross": 12.0, "offset": [1.5, 0.0, -0.2], "lead_time": 0.8}
 

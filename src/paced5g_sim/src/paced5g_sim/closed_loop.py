@@ -4,8 +4,8 @@ Everything the edge pods run is used unchanged (estimation_core.StateEstimatorCo
 mpc_core.MpcCore, solver_guard.NmpcOptimizer, trajectory shapes); only ROS is replaced by an
 event queue on one simulated clock:
 
-- the plant ("model": eqs. 1-4 integrated with RK4; "sim": paced5g_sim's rigid body, rotors,
-  firmware attitude loop and mocap, when importable) advances in steps of ``dt``;
+- the plant ("model": eqs. 1-4 integrated with RK4; "sim": this package's rigid body, rotors,
+  firmware attitude loop and mocap) advances in steps of ``dt``;
 - odometry is sampled at ``odom_rate`` and reaches the edge ``delay_up`` later, where the
   estimator predicts and the MPC stores the prediction (as the state_estimator node does on
   every odometry);
@@ -26,9 +26,13 @@ from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.model import ModelParams, rk4_step
 from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, state_input
 from paced5g_control.nmpc import NmpcConfig
-from paced5g_control.odometry import OdometrySample, quaternion_to_euler_zyx
+from paced5g_control.odometry import OdometrySample
 from paced5g_control.solver_guard import MODE_OPTIMAL, MODE_UNCOMPENSATED, NmpcOptimizer
 from paced5g_control.trajectory import make_shape, sample_horizon
+from paced5g_msgs.crazyflie_cmd import command_to_twist_fields
+from paced5g_msgs.rotations import quaternion_to_euler_zyx
+from paced5g_sim.scenario import Scenario
+from paced5g_sim.sim import CrazyflieSim, load_config
 
 UNSTABLE_ERROR = 1.0  # [m] a tracking error beyond this ends the run as diverged
 
@@ -94,17 +98,12 @@ class SimPlant:
     """paced5g_sim's CrazyflieSim: cmd_vel through the driver and firmware, noisy mocap."""
 
     def __init__(self, position):
-        from paced5g_sim.scenario import Scenario
-        from paced5g_sim.sim import CrazyflieSim, load_config
-
         cfg, _ = load_config()
         self.sim = CrazyflieSim(cfg, Scenario(start=tuple(position), held_until_thrust=True, time_origin="start"))
         self.dt = cfg.dt
         self.sim.command(0.0, 0.0, 0.0, 0.0)   # what the onboard tunnel does: release the thrust lock
 
     def apply(self, u, t):
-        from paced5g_tunnel.crazyflie_cmd import command_to_twist_fields
-
         f = command_to_twist_fields(u[0], u[1], u[2], 0.0)
         self.sim.command(f["linear_x"], f["linear_y"], f["linear_z"], f["angular_z"])
 
@@ -149,15 +148,6 @@ def _make_plant(cfg, model, p_start):
     if cfg.plant != "model":
         raise ValueError("plant must be model or sim, got %r" % (cfg.plant,))
     return ModelPlant(model, np.r_[p_start, np.zeros(5)], cfg.dt)
-
-
-def sim_available():
-    """True when paced5g_sim's physics can be imported (the "sim" plant)."""
-    try:
-        import paced5g_sim.sim  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def run(cfg, model=None, optimizer=None):

@@ -93,14 +93,14 @@ class ModelPlant:
 class SimPlant:
     """paced5g_sim's Crazyflie: rigid body, rotor lag, firmware attitude loop at 500 Hz.
 
-    Commands go through the one cmd_vel conversion (paced5g_tunnel.crazyflie_cmd) and the
+    Commands go through the one cmd_vel conversion (paced5g_msgs.crazyflie_cmd) and the
     driver model, as on the onboard side; the state is recorded at every physics tick."""
 
     name = "sim"
 
     def __init__(self, x0):
+        from paced5g_msgs import crazyflie_cmd
         from paced5g_sim import driver, firmware, physics
-        from paced5g_tunnel import crazyflie_cmd
 
         self._driver, self._cmd, self._physics = driver, crazyflie_cmd, physics
         qp, fp = physics.QuadParams(), firmware.FirmwareParams()

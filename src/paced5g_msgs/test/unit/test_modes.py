@@ -1,0 +1,30 @@
+"""paced5g_msgs.modes mirrors the MODE_* constants of ControlStamped.msg, the one definition."""
+import os
+import re
+
+from paced5g_msgs import modes
+
+MSG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "msg", "ControlStamped.msg")
+
+
+def _msg_constants():
+    out = {}
+    with open(MSG) as f:
+        for line in f:
+            m = re.match(r"\s*uint8\s+(MODE_[A-Z_]+)\s*=\s*(\d+)", line)
+            if m:
+                out[m.group(1)] = int(m.group(2))
+    return out
+
+
+def test_every_mode_of_the_msg_is_mirrored_with_its_value():
+    consts = _msg_constants()
+    assert len(consts) >= 4
+    mirrored = {k: getattr(modes, k) for k in dir(modes) if k.startswith("MODE_") and k != "MODE_NAMES"}
+    assert mirrored == consts
+
+
+def test_names_cover_every_mode_once():
+    assert sorted(modes.MODE_NAMES) == sorted(_msg_constants().values())
+    assert len(set(modes.MODE_NAMES.values())) == len(modes.MODE_NAMES)
+    assert set(modes.SOLVED_MODES) == {modes.MODE_OPTIMAL, modes.MODE_UNCOMPENSATED}
