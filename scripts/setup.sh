@@ -37,7 +37,7 @@ else
   log "apt: all packages present"
 fi
 
-# The venv sees the system's ROS modules; PyPI packages go into it (facts.md: the machine's
+# The venv sees the system's ROS modules; PyPI packages go into it (docs/sources.md#ros-on-debian: the machine's
 # default python3 may be a pyenv one that cannot import rospy).
 SYS_PY=/usr/bin/python3
 if [ ! -x "$PACED5G_VENV/bin/python" ]; then

@@ -14,7 +14,8 @@ cmd_vel fields (crazyflie_ros ``crazyflie_server``):
             (the driver clamps to 60000).
   angular.z yaw rate [deg/s].
 
-Per-motor thrust (Förster 2015, ETH thesis): f[N] = A c^2 + B c + C, c the 16-bit command.
+Per-motor thrust (Förster 2015, ETH thesis; docs/sources.md#crazyflie): f[N] = A c^2 + B c + C, c the
+16-bit command.
 """
 import math
 
@@ -24,7 +25,7 @@ FORSTER_C = 5.484560e-4
 N_MOTORS = 4
 PWM_MAX_DRIVER = 60000.0  # crazyflie_ros clamps linear.z to [0, 60000]
 PWM_MAX = 65535.0         # 16-bit motor command
-ANGLE_MAX_DEG = 30.0      # firmware/driver roll and pitch limit (facts.md)
+ANGLE_MAX_DEG = 30.0      # firmware/driver roll and pitch limit (docs/sources.md#crazyflie)
 
 
 def pwm_to_motor_thrust(pwm):

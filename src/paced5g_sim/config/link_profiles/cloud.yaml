@@ -1,4 +1,4 @@
-# A distant cloud instead of the edge: 106-140 ms closed loop in a public study (facts.md).
+# A distant cloud instead of the edge: 106-140 ms closed loop in a public study (docs/sources.md#delay).
 # ~63 ms each way, 8 ms jitter, 0.2 % loss: a closed loop of ~130 ms.
 name: cloud
 description: cloud data centre, ~63 ms each way, 8 ms jitter (~130 ms loop)

@@ -1,5 +1,5 @@
 # A commercial 5G non-standalone network (LTE anchor): ~68 ms closed-loop median in a public
-# study (facts.md), heavier tail and bursty losses. Lognormal, 10 ms jitter, slowly varying
+# study (docs/sources.md#delay), heavier tail and bursty losses. Lognormal, 10 ms jitter, slowly varying
 # (correlation 0.9 between successive datagrams), Gilbert-Elliott loss: 0.5 % in bursts of 3.
 name: nsa_commercial
 description: commercial 5G NSA, ~32 ms each way, 10 ms correlated jitter, 0.5 % bursty loss

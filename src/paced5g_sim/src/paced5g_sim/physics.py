@@ -40,7 +40,7 @@ NSTATE = 17
 
 @dataclass
 class QuadParams:
-    """Physical parameters [SI]. Defaults: Crazyflie 2.0 (facts.md: Förster 2015, RotorS/CrazyS)."""
+    """Physical parameters [SI]. Defaults: Crazyflie 2.0 (docs/sources.md#crazyflie: Förster 2015, RotorS/CrazyS)."""
 
     mass: float = 0.027                  # [kg]
     inertia: tuple = (16.57e-6, 16.66e-6, 29.26e-6)  # Ixx, Iyy, Izz [kg m^2] (Förster)

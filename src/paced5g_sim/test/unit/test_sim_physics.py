@@ -63,7 +63,7 @@ def test_thrust_map_and_its_inverse_via_crazyflie_cmd():
     for F in (0.05, 0.2649, 0.4, 0.6):
         assert cc.pwm_to_thrust(cc.thrust_to_pwm(F)) == pytest.approx(F, rel=1e-9)
     hover_pwm = cc.thrust_to_pwm(QP.mass * QP.gravity)
-    assert 36000 < hover_pwm < 36600   # facts.md: about 36,300 at 27 g
+    assert 36000 < hover_pwm < 36600   # docs/sources.md#crazyflie: about 36,300 at 27 g
     # and the body flies on exactly that map: rotor thrust = Förster's f(c)
     f = cc.pwm_to_motor_thrust(hover_pwm)
     omega = physics.rotor_speed_for_thrust(f, QP)

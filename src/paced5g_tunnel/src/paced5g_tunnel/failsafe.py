@@ -2,7 +2,7 @@
 
 Without edge commands the Crazyflie firmware levels the attitude after 0.5 s (holding the last
 thrust, so it drifts) and cuts the motors after 2 s, dropping the drone from wherever it is
-(facts.md). After ``timeout`` seconds without a command this module takes over instead: it
+(docs/sources.md#firmware-watchdog). After ``timeout`` seconds without a command this module takes over instead: it
 holds the position the drone had when the link went quiet for ``hold_time`` seconds, then
 descends at ``descent_rate`` and cuts the motors ``cut_height`` above the floor. It only needs
 the drone's own odometry (world-frame position and velocity, already on the onboard graph), and
