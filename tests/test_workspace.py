@@ -49,3 +49,33 @@ def test_requirements_are_pinned():
             lines = [ln.strip() for ln in f if ln.strip() and not ln.startswith("#")]
         assert lines
         assert all(re.match(r"^[A-Za-z0-9_.-]+==[0-9][\w.]*$", ln) for ln in lines), lines
+
+
+def _tracked_text_files():
+    import subprocess
+
+    out = subprocess.run(["git", "ls-files", "src", "scripts", "docker", "k8s", "tests", "docs"], cwd=ROOT,
+                         stdout=subprocess.PIPE, check=True, universal_newlines=True).stdout.split()
+    for rel in out:
+        path = os.path.join(ROOT, rel)
+        if os.path.isfile(path) and rel != "tests/test_workspace.py":
+            with open(path, "rb") as f:
+                data = f.read()
+            if b"\0" not in data:
+                yield rel, data.decode("utf-8", "replace")
+
+
+def test_code_cites_only_the_repository_and_every_cited_section_exists():
+    """Facts from outside live in docs/sources.md; citations name one of its sections."""
+    with open(os.path.join(ROOT, "docs", "sources.md")) as f:
+        sections = {m.group(1) for m in re.finditer(r"^## (\S+)", f.read(), re.M)}
+    assert {"crazyflie", "delay"} <= sections
+    cited, outside = set(), []
+    for rel, text in _tracked_text_files():
+        if re.search(r"facts\.md|shared/notes|\.\./shared/", text):
+            outside.append(rel)
+        cited.update((rel, a) for a in re.findall(r"docs/sources\.md#([\w-]+)", text))
+    assert not outside, "cites a file outside the repository: %s" % outside
+    assert len(cited) >= 5
+    missing = sorted((rel, a) for rel, a in cited if a not in sections)
+    assert not missing, "cited sections missing from docs/sources.md: %s" % missing
