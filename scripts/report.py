@@ -5,16 +5,18 @@
     scripts/report.py --edge-bag edge.bag --onboard-bag onboard.bag --out DIR
 
 See src/paced5g_sim/README_report.md. Needs rosbag, numpy, matplotlib and PyYAML; the
-workspace need not be built (the package is imported from this checkout if it is not).
+workspace need not be built (the packages' Python is then imported from this checkout).
 """
 import os
 import sys
 
 try:
-    from paced5g_sim.report import main
+    from paced5g_sim.report.cli import main
 except ImportError:
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "paced5g_sim", "src"))
-    from paced5g_sim.report import main
+    SRC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")
+    for pkg in ("paced5g_sim", "paced5g_msgs", "paced5g_control"):  # the report's own imports
+        sys.path.insert(0, os.path.join(SRC, pkg, "src"))
+    from paced5g_sim.report.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

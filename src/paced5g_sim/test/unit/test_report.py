@@ -18,7 +18,9 @@ msgs = pytest.importorskip("paced5g_msgs.msg")
 from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from paced5g_sim import report, report_run  # noqa: E402
+from paced5g_sim.report import cli  # noqa: E402
+from paced5g_sim.report import metrics as R  # noqa: E402
+from paced5g_sim.report.run import DEFAULT_SETTLE  # noqa: E402
 
 T0 = 1.7e9
 HOLD = 2.0  # [s] take-off hold of the reference
@@ -105,74 +107,88 @@ class _Bag:
                 bag.write(topic, msg, t)
 
 
+def _ground_truth(t, p, ball_p, ball_active):
+    m = msgs.SimGroundTruth()
+    m.header.stamp = _stamp(t)
+    m.position.x, m.position.y, m.position.z = p
+    m.orientation.w = 1.0
+    m.motor_thrust = [0.066] * 4
+    m.obstacle_active = bool(ball_active)
+    m.obstacle_position.x, m.obstacle_position.y, m.obstacle_position.z = ball_p
+    return m
+
+
+def _write_onboard(bag, spec, times, gt, uav_topic):
+    """Truth at 200 Hz (if ``gt``), UAV and ball odometry at 100 Hz, commands arriving 30 ms late."""
+    if gt:
+        t_gt = times["gt"]
+        for t, p, bp, ba in zip(t_gt, spec.truth(t_gt), *ball_at(spec, t_gt)):
+            bag.write("/sim/ground_truth", _ground_truth(t, p, bp, ba), _stamp(t))
+    t_od = times["od"]
+    for t, p, bp, ba in zip(t_od, spec.truth(t_od), *ball_at(spec, t_od)):
+        bag.write(uav_topic, _odom(t, p), _stamp(t))
+        bag.write("/obstacle/odometry", _odom(t, bp, ba, "obstacle"), _stamp(t))
+    for k, t in enumerate(times["cmd"]):
+        if k % 50 == 7:  # every 50th command lost on the way down
+            continue
+        c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
+        c.header.stamp = _stamp(t)
+        bag.write("/cmd_stamped", c, _stamp(t + 0.03))
+        tw = Twist()
+        tw.linear.z = 36300
+        bag.write("/cmd_vel", tw, _stamp(t + 0.03))
+
+
+def _write_edge_step(bag, spec, k, t):
+    """One 30 Hz step on the edge: reference, command (and its loop-back), delay, MPC diagnostics."""
+    h = msgs.ReferenceHorizon(dt=CMD_DT, shape=spec.shape)
+    h.header.stamp = _stamp(t)
+    for q in ref_at(t + CMD_DT * np.arange(3), spec.shape):
+        pt = msgs.ReferencePoint()
+        pt.position.x, pt.position.y, pt.position.z = q
+        h.points.append(pt)
+    bag.write("/reference", h, _stamp(t))
+    c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
+    c.header.stamp = _stamp(t)
+    bag.write("/cmd_stamped", c, _stamp(t + 0.004))
+    if k % 50 != 7:
+        bag.write("/cmd_old", c, _stamp(t + 0.067))
+    tau_new = 0.067 + 0.005 * math.sin(k)
+    d = msgs.DelayEstimate(tau_new=tau_new, tau_hat=0.067, samples=k + 1, method="cumulative")
+    d.header.stamp = _stamp(t + tau_new)
+    bag.write("/delay", d, d.header.stamp)
+    # solve times 2..6 ms; the step at k == 200 (6.7 s, inside the window) missed its deadline
+    g = msgs.MpcDiagnostics(seq=k + 1, solver="rti_hpipm", success=True, mode=c.mode,
+                            solve_time=0.002 + 0.001 * (k % 5), deadline_missed=(k == 200),
+                            min_obstacle_distance=float("inf"))
+    g.header.stamp = _stamp(t)
+    bag.write("/mpc/diagnostics", g, _stamp(t + 0.005))
+
+
+def _write_edge(bag, spec, times, uav_topic):
+    """The edge's 30 Hz steps, and odometry arriving 30 ms late with its prediction 1 ms later."""
+    for k, t in enumerate(times["cmd"]):
+        _write_edge_step(bag, spec, k, t)
+    t_od = times["od"]
+    for t, p in zip(t_od, spec.truth(t_od)):
+        t_rx = t + 0.03
+        bag.write(uav_topic, _odom(t, p), _stamp(t_rx))
+        ps = msgs.PredictedState(tau=spec.tau, active=True, predictor=spec.predictor)
+        ps.header.stamp = ps.measurement_received = _stamp(t_rx)
+        ps.measurement_stamp = _stamp(t)
+        ps.position.x, ps.position.y, ps.position.z = spec.truth([t + spec.tau])[0] + spec.pred_offset
+        bag.write("/uav/predicted_state", ps, _stamp(t_rx + 0.001))
+
+
 def write_run(path, spec, edge=True, onboard=True, gt=True, link=True, meta=None, uav_topic="/uav/odometry"):
     os.makedirs(path, exist_ok=True)
-    t_end = T0 + HOLD + spec.duration
-    t_gt = T0 + np.arange(0.0, HOLD + spec.duration, GT_DT)
-    t_od = T0 + np.arange(0.0, HOLD + spec.duration, ODOM_DT)
-    t_cmd = T0 + np.arange(0.0, HOLD + spec.duration, CMD_DT)
-    p_gt, p_od = spec.truth(t_gt), spec.truth(t_od)
-    b_gt, a_gt = ball_at(spec, t_gt)
-    b_od, a_od = ball_at(spec, t_od)
+    times = {key: T0 + np.arange(0.0, HOLD + spec.duration, dt) for key, dt in (("gt", GT_DT), ("od", ODOM_DT), ("cmd", CMD_DT))}
     if onboard:
         with _Bag(os.path.join(path, "onboard.bag")) as bag:
-            if gt:
-                for t, p, bp, ba in zip(t_gt, p_gt, b_gt, a_gt):
-                    m = msgs.SimGroundTruth()
-                    m.header.stamp = _stamp(t)
-                    m.position.x, m.position.y, m.position.z = p
-                    m.orientation.w = 1.0
-                    m.motor_thrust = [0.066] * 4
-                    m.obstacle_active = bool(ba)
-                    m.obstacle_position.x, m.obstacle_position.y, m.obstacle_position.z = bp
-                    bag.write("/sim/ground_truth", m, m.header.stamp)
-            for t, p, bp, ba in zip(t_od, p_od, b_od, a_od):
-                bag.write(uav_topic, _odom(t, p), _stamp(t))
-                bag.write("/obstacle/odometry", _odom(t, bp, ba, "obstacle"), _stamp(t))
-            for k, t in enumerate(t_cmd):
-                if k % 50 == 7:  # every 50th command lost on the way down
-                    continue
-                c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
-                c.header.stamp = _stamp(t)
-                bag.write("/cmd_stamped", c, _stamp(t + 0.03))
-                tw = Twist()
-                tw.linear.z = 36300
-                bag.write("/cmd_vel", tw, _stamp(t + 0.03))
+            _write_onboard(bag, spec, times, gt, uav_topic)
     if edge:
         with _Bag(os.path.join(path, "edge.bag")) as bag:
-            for k, t in enumerate(t_cmd):
-                h = msgs.ReferenceHorizon(dt=CMD_DT, shape=spec.shape)
-                h.header.stamp = _stamp(t)
-                for q in ref_at(t + CMD_DT * np.arange(3), spec.shape):
-                    pt = msgs.ReferencePoint()
-                    pt.position.x, pt.position.y, pt.position.z = q
-                    h.points.append(pt)
-                bag.write("/reference", h, _stamp(t))
-                c = msgs.ControlStamped(seq=k + 1, thrust=0.27, mode=0 if spec.tau else 3)
-                c.header.stamp = _stamp(t)
-                bag.write("/cmd_stamped", c, _stamp(t + 0.004))
-                if k % 50 != 7:
-                    bag.write("/cmd_old", c, _stamp(t + 0.067))
-                tau_new = 0.067 + 0.005 * math.sin(k)
-                d = msgs.DelayEstimate(tau_new=tau_new, tau_hat=0.067, samples=k + 1, method="cumulative")
-                d.header.stamp = _stamp(t + tau_new)
-                bag.write("/delay", d, d.header.stamp)
-                # solve times 2..6 ms; the step at k == 200 (6.7 s, inside the window) missed its deadline
-                g = msgs.MpcDiagnostics(seq=k + 1, solver="rti_hpipm", success=True, mode=c.mode,
-                                        solve_time=0.002 + 0.001 * (k % 5), deadline_missed=(k == 200),
-                                        min_obstacle_distance=float("inf"))
-                g.header.stamp = _stamp(t)
-                bag.write("/mpc/diagnostics", g, _stamp(t + 0.005))
-            for k, t in enumerate(t_od):
-                t_rx = t + 0.03
-                bag.write(uav_topic, _odom(t, p_od[k]), _stamp(t_rx))
-                tau = spec.tau
-                target = spec.truth([t + tau])[0]
-                ps = msgs.PredictedState(tau=tau, active=True, predictor=spec.predictor)
-                ps.header.stamp = ps.measurement_received = _stamp(t_rx)
-                ps.measurement_stamp = _stamp(t)
-                ps.position.x, ps.position.y, ps.position.z = target + spec.pred_offset
-                bag.write("/uav/predicted_state", ps, _stamp(t_rx + 0.001))
+            _write_edge(bag, spec, times, uav_topic)
     if link:
         with open(os.path.join(path, "link.json"), "w") as f:
             json.dump(LINK, f)
@@ -180,7 +196,6 @@ def write_run(path, spec, edge=True, onboard=True, gt=True, link=True, meta=None
         with open(os.path.join(path, "run.yaml"), "w") as f:
             for k, v in meta.items():
                 f.write("%s: %s\n" % (k, json.dumps(v)))
-    return t_end
 
 
 @pytest.fixture(scope="module")
@@ -201,11 +216,11 @@ def runs(tmp_path_factory):
 
 
 def test_tracking_rms_is_the_known_offset_after_hold_and_settle(runs):
-    run = report_run.load_run(runs["with"])
+    run = R.load_run(runs["with"])
     assert run.hold_end() == pytest.approx(T0 + HOLD, abs=1e-6)
     w = run.window()
-    assert w[0] == pytest.approx(T0 + HOLD + report_run.DEFAULT_SETTLE, abs=1e-6)
-    r = report_run.tracking_rms(run)
+    assert w[0] == pytest.approx(T0 + HOLD + DEFAULT_SETTLE, abs=1e-6)
+    r = R.tracking_rms(run)
     assert r["y"] == pytest.approx(0.02, abs=1e-6)
     assert r["x"] == pytest.approx(0.0, abs=1e-6) and r["z"] == pytest.approx(0.0, abs=1e-6)
     assert r["euc"] == pytest.approx(0.02, abs=1e-6)
@@ -215,29 +230,29 @@ def test_tracking_rms_is_the_known_offset_after_hold_and_settle(runs):
 
 
 def test_tracking_rms_of_the_uncompensated_run_and_its_detection(runs):
-    run = report_run.load_run(runs["without"])
+    run = R.load_run(runs["without"])
     assert run.compensation is False and run.kind == "without" and run.predictor == "none"
-    r = report_run.tracking_rms(run)
+    r = R.tracking_rms(run)
     assert (r["x"], r["y"], r["z"]) == pytest.approx((0.05, 0.30, 0.02), abs=1e-6)
     assert r["euc"] == pytest.approx(math.sqrt(0.05 ** 2 + 0.30 ** 2 + 0.02 ** 2), abs=1e-6)
-    assert report_run.load_run(runs["with"]).kind == "with"
+    assert R.load_run(runs["with"]).kind == "with"
 
 
 def test_explicit_window_overrides_inference(runs):
-    run = report_run.load_run(runs["obstacle"])
+    run = R.load_run(runs["obstacle"])
     t_c = T0 + HOLD + 4.0
-    quiet = report_run.tracking_rms(run, (T0 + HOLD + 1.0, T0 + HOLD + 3.5))
+    quiet = R.tracking_rms(run, (T0 + HOLD + 1.0, T0 + HOLD + 3.5))
     assert quiet["euc"] == pytest.approx(0.02, abs=1e-6)
-    noisy = report_run.tracking_rms(run, (t_c, t_c + 1.0))
+    noisy = R.tracking_rms(run, (t_c, t_c + 1.0))
     assert noisy["euc"] > 0.1
 
 
 def test_run_yaml_window_is_used(runs):
     bags = [("edge", os.path.join(runs["obstacle"], "edge.bag")), ("onboard", os.path.join(runs["obstacle"], "onboard.bag"))]
     t_c = T0 + HOLD + 4.0
-    run = report_run.Run(bags, meta={"eval_start": t_c, "eval_end": t_c + 0.5})
+    run = R.Run(bags, meta={"eval_start": t_c, "eval_end": t_c + 0.5})
     assert run.window() == (t_c, t_c + 0.5)
-    r = report_run.tracking_rms(run)
+    r = R.tracking_rms(run)
     # |e| = 0.02 + 0.3 exp(-s / 0.5) over 0.5 s: RMS from the closed form
     s = np.arange(0.0, 0.5 + 1e-9, GT_DT)
     assert r["euc"] == pytest.approx(np.sqrt(np.mean((0.02 + 0.3 * np.exp(-s / 0.5)) ** 2)), rel=1e-6)
@@ -246,23 +261,23 @@ def test_run_yaml_window_is_used(runs):
 
 def test_tracking_on_a_circle_within_interpolation_error(tmp_path):
     write_run(str(tmp_path), Spec(shape="circle", duration=6.0))
-    r = report_run.tracking_rms(str(tmp_path))
+    r = R.tracking_rms(str(tmp_path))
     # points[0] at 30 Hz interpolated linearly: chord error <= (v dt)^2 / 8r = 35 um
     assert r["y"] == pytest.approx(0.02, abs=1e-4)
     assert r["x"] < 1e-4 and r["euc"] == pytest.approx(0.02, abs=1e-4)
 
 
 def test_estimation_rms_is_the_known_prediction_offset(runs):
-    r = report_run.estimation_rms(runs["with"])
+    r = R.estimation_rms(runs["with"])
     assert r["x"] == pytest.approx(0.0018, abs=1e-6) and r["y"] == pytest.approx(0.0024, abs=1e-6)
     assert r["z"] == pytest.approx(0.0, abs=1e-6) and r["euc"] == pytest.approx(0.003, abs=1e-6)
     assert abs(r["n"] - 10.0 / ODOM_DT) <= 8
 
 
 def test_obstacle_distances_per_throw_and_recovery(runs):
-    run = report_run.load_run(runs["obstacle"])
+    run = R.load_run(runs["obstacle"])
     assert run.scenario == 2 and run.kind == "obstacle" and run.radii == (0.15, 0.10)
-    dmin, per = report_run.obstacle_min_distance(run)
+    dmin, per = R.obstacle_min_distance(run)
     assert len(per) == 2
     assert per[0]["min_distance"] == pytest.approx(0.30, abs=1e-6)
     assert per[1]["min_distance"] == pytest.approx(0.08, abs=1e-6) and dmin == per[1]["min_distance"]
@@ -270,30 +285,30 @@ def test_obstacle_distances_per_throw_and_recovery(runs):
     assert per[0]["launch"] == pytest.approx(T0 + HOLD + 3.7, abs=GT_DT)
     # error 0.02 + 0.3 exp(-s / 0.5) falls below 0.10 m after 0.5 ln(0.3 / 0.08) s
     expect = 0.5 * math.log(0.3 / 0.08)
-    rec = report_run.recovery_time(run)
+    rec = R.recovery_time(run)
     assert rec == [pytest.approx(expect, abs=GT_DT + 1e-6)] * 2
-    assert report_run.recovery_time(run, since="launch")[0] == pytest.approx(expect + 0.3, abs=GT_DT + 1e-6)
+    assert R.recovery_time(run, since="launch")[0] == pytest.approx(expect + 0.3, abs=GT_DT + 1e-6)
     # the obstacle's prediction is not recorded in this run
-    assert report_run.estimation_rms(run, which="obstacle") is None
+    assert R.estimation_rms(run, which="obstacle") is None
 
 
 def test_delay_rate_and_solver_summaries(runs):
-    run = report_run.load_run(runs["with"])  # read once, shared by the calls below
-    d = report_run.delay_summary(run)
+    run = R.load_run(runs["with"])  # read once, shared by the calls below
+    d = R.delay_summary(run)
     assert d["link"]["closed_loop"] == pytest.approx(0.062)
     assert d["tau_hat_rel_error"] == pytest.approx(0.067 / 0.062 - 1.0)
     # the edge's own share: commands recorded 4 ms after their stamps
     assert d["edge_share"] == pytest.approx(0.004, abs=1e-6)
     assert d["tau_hat_rel_error_closed_loop"] == pytest.approx(0.067 / 0.066 - 1.0, abs=1e-4)
     assert d["tau_new"]["mean"] == pytest.approx(0.067, abs=0.001)
-    c = report_run.command_rate(run)
+    c = R.command_rate(run)
     assert c["edge"]["mean"] == pytest.approx(30.0, rel=1e-3)
     assert c["lost_down"] == pytest.approx(1 / 50, abs=0.005) and c["lost_loopback"] == pytest.approx(1 / 50, abs=0.005)
-    s = report_run.solver_summary(run)
+    s = R.solver_summary(run)
     assert s["solve_time"]["p50"] == pytest.approx(0.004) and s["solve_time"]["max"] == pytest.approx(0.006)
     assert s["deadline_missed"] == 1 and s["steps"] == pytest.approx(300, abs=2)
     assert s["solver"] == "rti_hpipm" and s["modes"] == {"optimal": s["steps"]}
-    lat = report_run.edge_latency(run)
+    lat = R.edge_latency(run)
     # command recorded 4 ms after its stamp; the newest prediction arrived at most 10 ms earlier
     assert 0.004 <= lat["p50"] <= 0.0145 and lat["max"] <= 0.0145
 
@@ -305,7 +320,7 @@ def _png(path):
 
 def test_report_command_writes_table_targets_and_figures(runs, tmp_path):
     out = str(tmp_path / "rep")
-    assert report.main([runs["with"], runs["without"], runs["obstacle"], "--out", out]) == 0
+    assert cli.main([runs["with"], runs["without"], runs["obstacle"], "--out", out]) == 0
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     for paper in ("4.46", "3.75", "5.70", "6.45", "32.99", "33.55", "0.49", "0.69"):
@@ -333,7 +348,7 @@ def test_runs_of_two_link_profiles_get_one_table_each_and_a_comparison(runs, tmp
     cloud = str(tmp_path / "cloud_with")
     write_run(cloud, Spec(offset=np.array([0.0, 0.06, 0.0])), meta={"link_profile": "cloud"})
     out = str(tmp_path / "rep")
-    assert report.main([runs["with"], runs["without"], cloud, "--out", out, "--no-figures"]) == 0
+    assert cli.main([runs["with"], runs["without"], cloud, "--out", out, "--no-figures"]) == 0
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     assert "## Table II: position tracking, link profile default" in md
@@ -347,13 +362,13 @@ def test_real_flight_bags_without_ground_truth_and_with_a_namespace(tmp_path):
     """Edge bag only, topics under /cf1: odometry stands in for the truth, and the report says so."""
     run_dir = str(tmp_path / "flight")
     write_run(run_dir, Spec(), onboard=False, link=False, uav_topic="/cf1/uav/odometry")
-    r = report_run.tracking_rms(run_dir)
+    r = R.tracking_rms(run_dir)
     assert r["actual"].startswith("edge uav/odometry")
     assert r["y"] == pytest.approx(0.02, abs=1e-6)
-    e = report_run.estimation_rms(run_dir)
+    e = R.estimation_rms(run_dir)
     assert e["euc"] == pytest.approx(0.003, abs=1e-6)
     out = str(tmp_path / "rep")
-    assert report.main(["--edge-bag", os.path.join(run_dir, "edge.bag"), "--name", "flight", "--out", out, "--no-figures"]) == 0
+    assert cli.main(["--edge-bag", os.path.join(run_dir, "edge.bag"), "--name", "flight", "--out", out, "--no-figures"]) == 0
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     assert "ground truth: not recorded, edge uav/odometry" in md
@@ -377,7 +392,7 @@ def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
     with open(os.path.join(bare, "run.yaml"), "w") as f:
         f.write("eval_start: soon\nsettle: .nan\nr_d: 0.1\n")
     out = str(tmp_path / "rep")
-    assert report.main([bare, broken, "--out", out]) == 0
+    assert cli.main([bare, broken, "--out", out]) == 0
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     assert "bare: tracking error: no /reference" in md
@@ -387,5 +402,5 @@ def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
     assert "bare: run.yaml: eval_start = 'soon' is not a number; ignored" in md
     assert "bare: run.yaml: settle = nan is not a number; ignored" in md
     assert "| with estimator | paper (hardware) | 4.46 |" in md
-    assert report_run.tracking_rms(bare) is None and report_run.obstacle_min_distance(bare) == (None, [])
-    assert report_run.recovery_time(bare) == [] and report_run.solver_summary(bare) is None
+    assert R.tracking_rms(bare) is None and R.obstacle_min_distance(bare) == (None, [])
+    assert R.recovery_time(bare) == [] and R.solver_summary(bare) is None

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from paced5g_sim import report_metrics as M
-from paced5g_sim.report_run import link_delays
+from paced5g_sim.report import timeseries as M
+from paced5g_sim.report.link import link_delays
 
 T0 = 1.7e9  # absolute stamps like a wall clock: float64 keeps ~0.2 us here
 

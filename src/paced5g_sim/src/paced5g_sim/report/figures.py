@@ -1,7 +1,8 @@
 """The report's figures (paper Figs. 3-7, solver time, obstacle distance) as PNG files.
 
-Headless: matplotlib's Agg backend, no display. Each function takes loaded runs
-(:class:`paced5g_sim.report_run.Run`) and an output path, and returns the path written, or
+Headless: matplotlib's Agg backend, no display. Imported only when figures are drawn, so the
+metrics and the Markdown need no matplotlib. Each function takes loaded runs
+(:class:`paced5g_sim.report.run.Run`) and an output path, and returns the path written, or
 None when the runs hold no data for that figure (the caller notes what was skipped).
 Times on the x axes are seconds since each run's origin (the end of the take-off hold).
 """
@@ -13,8 +14,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from paced5g_sim import report_metrics as M  # noqa: E402
-from paced5g_sim import report_run as R  # noqa: E402
+from paced5g_sim.report import metrics as R  # noqa: E402
+from paced5g_sim.report import timeseries as T  # noqa: E402
+from paced5g_sim.report.link import link_delays  # noqa: E402
+from paced5g_sim.report.run import most_common  # noqa: E402
 
 AXES = ("x", "y", "z")
 
@@ -75,9 +78,9 @@ def delay(run, path):
     t = d["t"] - run.t0()
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, 1e3 * d["tau_new"], ".", ms=2, alpha=0.5, label="instantaneous tau_new")
-    ax.plot(t, 1e3 * M.moving_average(d["tau_new"], 30), lw=1.0, label="moving average of tau_new (30 samples)")
-    ax.plot(t, 1e3 * d["tau_hat"], lw=1.5, label="estimate tau_hat (%s)" % (R.most_common(d["method"]) or "?"))
-    true = R.link_delays(run.link)["closed_loop"]
+    ax.plot(t, 1e3 * T.moving_average(d["tau_new"], 30), lw=1.0, label="moving average of tau_new (30 samples)")
+    ax.plot(t, 1e3 * d["tau_hat"], lw=1.5, label="estimate tau_hat (%s)" % (most_common(d["method"]) or "?"))
+    true = link_delays(run.link)["closed_loop"]
     if true:
         ax.axhline(1e3 * true, color="k", ls="--", lw=1, label="link emulator's true mean (down + up)")
     return _finish_time_plot(fig, ax, path, "closed-loop delay [ms]", "Closed-loop delay: %s" % run.name)
@@ -95,7 +98,7 @@ def estimation_error(runs, path):
 
 
 def _eval_slice(run, t, p):
-    sel = M.in_window(t, run.window())
+    sel = T.in_window(t, run.window())
     return p[sel] if sel.any() else p
 
 
@@ -159,7 +162,7 @@ def obstacle_avoidance(obstacle_runs, nominal_runs, path):
             ax3.plot(b[:, 0], b[:, 1], b[:, 2], color="tab:red", lw=1.2, label=label)
             ax2.plot(b[:, 0], b[:, 1], color="tab:red", lw=1.2, label=label)
             if th["t_min"] is not None:
-                pu = M.interp([th["t_min"]], act[0], act[1])[0]
+                pu = T.interp([th["t_min"]], act[0], act[1])[0]
                 ax3.scatter([pu[0]], [pu[1]], [pu[2]], color="tab:red", marker="x")
                 ax2.annotate("throw %d: %.0f cm" % (i + 1, 100 * th["min_distance"]), pu[:2], fontsize=8)
     ax3.set_xlabel("x [m]")

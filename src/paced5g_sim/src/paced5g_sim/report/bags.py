@@ -8,6 +8,11 @@ a bag that cannot be read is reported in ``warnings``, never raised.
 
 Every series is a dict of arrays; ``t`` is the message's header stamp [s] (the publisher's
 clock), ``bag_t`` the time the recorder received it (the recording graph's clock).
+
+Only scalar fields of MpcDiagnostics are read, so bags of both its layouts decode: the old one
+(``counter_names``/``counter_values``, ``geometry_msgs/Point[] predicted_positions``) and the
+new one (counters on ``/diagnostics``, a flat ``float64[] predicted_positions``). The 1 Hz
+``/diagnostics`` counters are kept per status name as {key: value} strings.
 """
 from __future__ import annotations
 
@@ -16,23 +21,7 @@ import os
 
 import numpy as np
 
-# canonical topic -> accepted message types
-TOPICS = {
-    "reference": ("paced5g_msgs/ReferenceHorizon",),
-    "uav/odometry": ("nav_msgs/Odometry",),
-    "obstacle/odometry": ("nav_msgs/Odometry",),
-    "cmd_stamped": ("paced5g_msgs/ControlStamped",),
-    "cmd_old": ("paced5g_msgs/ControlStamped",),
-    "delay": ("paced5g_msgs/DelayEstimate",),
-    "uav/predicted_state": ("paced5g_msgs/PredictedState",),
-    "obstacle/predicted_state": ("paced5g_msgs/PredictedState",),
-    "mpc/diagnostics": ("paced5g_msgs/MpcDiagnostics",),
-    "tunnel/stats": ("paced5g_msgs/TunnelStats",),
-    "sim/ground_truth": ("paced5g_msgs/SimGroundTruth",),
-    "cmd_vel": ("geometry_msgs/Twist",),
-}
-EDGE_ONLY = ("reference", "delay", "uav/predicted_state", "obstacle/predicted_state", "mpc/diagnostics", "cmd_old")
-ONBOARD_ONLY = ("sim/ground_truth", "cmd_vel")
+from paced5g_sim.topics import EDGE_ONLY, ONBOARD_ONLY, TYPES
 
 
 def _t(stamp):
@@ -80,12 +69,16 @@ def _command(msg):
             "mode": msg.mode}
 
 
-def _diagnostics(msg):
+def _mpc_diagnostics(msg):
     return {"t": _t(msg.header.stamp), "seq": msg.seq, "solver": msg.solver, "status": msg.status,
             "success": bool(msg.success), "mode": msg.mode, "iterations": msg.iterations,
             "solve_time": msg.solve_time, "obstacle_violation": msg.obstacle_violation,
             "min_obstacle_distance": msg.min_obstacle_distance, "tau": msg.tau,
             "deadline_missed": bool(msg.deadline_missed)}
+
+
+def _diagnostic_array(msg):
+    return {"t": _t(msg.header.stamp), "status": {s.name: {kv.key: kv.value for kv in s.values} for s in msg.status}}
 
 
 def _twist(msg):
@@ -109,9 +102,10 @@ CONVERTERS = {
     "paced5g_msgs/PredictedState": _predicted,
     "paced5g_msgs/DelayEstimate": _delay,
     "paced5g_msgs/ControlStamped": _command,
-    "paced5g_msgs/MpcDiagnostics": _diagnostics,
+    "paced5g_msgs/MpcDiagnostics": _mpc_diagnostics,
     "geometry_msgs/Twist": _twist,
     "paced5g_msgs/TunnelStats": _tunnel_stats,
+    "diagnostic_msgs/DiagnosticArray": _diagnostic_array,
 }
 # fields kept as Python lists (strings, dicts) instead of numpy arrays
 _OBJECT_FIELDS = ("shape", "predictor", "method", "solver", "status", "endpoint", "drops", "messages")
@@ -124,7 +118,7 @@ def resolve_topics(available):
     ``/<name>`` with an accepted type; ambiguous suffix matches are left out.
     """
     found = {}
-    for name, types in TOPICS.items():
+    for name, types in TYPES.items():
         for cand in ("/" + name, name):
             if available.get(cand) in types:
                 found[name] = cand

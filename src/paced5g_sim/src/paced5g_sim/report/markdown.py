@@ -1,0 +1,220 @@
+"""The report's Markdown: one function per section, from the metrics the build collected.
+
+Every function returns a list of lines; ``metrics`` is {run name: the dict of
+:func:`paced5g_sim.report.build.run_metrics`}.
+"""
+from __future__ import annotations
+
+import os
+
+from paced5g_sim.report.fmt import met, num
+from paced5g_sim.report.targets import PAPER_TABLE2, ROW_TITLES, first_euc, target_table
+
+INTRO = ("Computed from the recorded bags alone (no ROS master). Errors are actual minus reference at the same "
+         "time; the estimation error compares each PredictedState with the truth at measurement_stamp + tau "
+         "(docs/interfaces.md). Euc RMS is sqrt(mean |e|^2); the paper's \"Euc\" column is below the RMS "
+         "combination of its own per-axis values (sqrt(4.46^2+3.75^2+0.90^2) = 5.90, not 5.70), so it is "
+         "probably the mean distance, shown here as \"mean distance\".")
+KIND_TEXT = {"with": "estimator on", "without": "estimator off", "obstacle": "obstacle thrown",
+             "unknown": "estimator on/off unknown"}
+
+
+def _ms(x, digits=1):
+    return num(x, 1e3, digits, " ms")
+
+
+def runs_table(runs, metrics):
+    md = ["| run | scenario | estimator | predictor | link profile | solver | actual position | source |",
+          "|---|---|---|---|---|---|---|---|"]
+    for run in runs:
+        m = metrics[run.name]
+        md.append("| %s | %d | %s | %s | %s | %s | %s | `%s` |" % (
+            run.name, m["scenario"], {True: "on", False: "off"}.get(m["compensation"], "n/a"), m["predictor"] or "n/a",
+            m["link_profile"] or "n/a", m["solver"] or "n/a", m["actual"] or "n/a", run.source))
+    return md
+
+
+def table2(runs, metrics):
+    """Paper Table II next to our runs of one link profile group."""
+    lines = ["| controller | source | x (cm) | y (cm) | z (cm) | Euc RMS (cm) | mean distance (cm) | samples |",
+             "|---|---|---|---|---|---|---|---|"]
+    for kind in ("with", "without", "estimation"):
+        p = PAPER_TABLE2[kind]
+        lines.append("| %s | paper (hardware) | %.2f | %.2f | %.2f | %.2f | | |" % (ROW_TITLES[kind], p["x"], p["y"], p["z"], p["euc"]))
+        key = "estimation" if kind == "estimation" else "tracking"
+        for run in [r for r in runs if r.kind == ("with" if kind == "estimation" else kind)]:
+            v = metrics[run.name][key]
+            if v is None:
+                lines.append("| %s | ours: %s | n/a | n/a | n/a | n/a | n/a | 0 |" % (ROW_TITLES[kind], run.name))
+                continue
+            lines.append("| %s | ours: %s | %s | %s | %s | %s | %s | %d |" % (
+                ROW_TITLES[kind], run.name, num(v["x"], 100), num(v["y"], 100), num(v["z"], 100),
+                num(v["euc"], 100), num(v["mean_euc"], 100), v["n"]))
+    return lines
+
+
+def profiles(groups, metrics):
+    """One row per link profile: delay, Euclidean RMS with / without, their ratio, estimation."""
+    lines = ["| link profile | tau_hat (ms) | link mean (ms) | with estimator Euc (cm) | without Euc (cm) | "
+             "without / with | estimation Euc (cm) |", "|---|---|---|---|---|---|---|"]
+    for tag, runs in groups.items():
+        w, wo = first_euc(runs, metrics, "with", "tracking"), first_euc(runs, metrics, "without", "tracking")
+        est = first_euc(runs, metrics, "with", "estimation")
+        delays = [metrics[r.name]["delay"] for r in runs]
+        tau = next((d["tau_hat_final"] for d in delays if "tau_hat_final" in d), None)
+        link = next((d["link"]["closed_loop"] for d in delays if d["link"]["closed_loop"]), None)
+        lines.append("| %s | %s | %s | %s | %s | %s | %s |" % (
+            tag, num(tau, 1e3, 1), num(link, 1e3, 1), num(w, 100), num(wo, 100),
+            "%.1fx" % (wo / w) if (w and wo is not None) else "n/a", num(est, 100)))
+    return lines
+
+
+def _run_header(m):
+    w = m["window"]
+    return ["- scenario %d, %s; predictor %s; solver %s; link profile %s" % (
+                m["scenario"], KIND_TEXT[m["kind"]], m["predictor"] or "n/a", m["solver"] or "n/a",
+                m["link_profile"] or "n/a"),
+            "- evaluation window: %s s to %s s after the take-off hold (absolute %s to %s); actual position from %s" % (
+                num(None if w[0] is None else w[0] - m["t0"]), num(None if w[1] is None else w[1] - m["t0"]),
+                num(w[0], digits=3), num(w[1], digits=3), m["actual"] or "n/a")]
+
+
+def _error_lines(m):
+    out = []
+    tr, es, oe = m["tracking"], m["estimation"], m["obstacle_estimation"]
+    if tr:
+        out.append("- tracking RMS x/y/z/Euc: %s / %s / %s / %s cm, max %s cm" % (
+            num(tr["x"], 100), num(tr["y"], 100), num(tr["z"], 100), num(tr["euc"], 100), num(tr["max_euc"], 100)))
+    if es:
+        out.append("- UAV estimation RMS x/y/z/Euc: %s / %s / %s / %s cm (%d predictions)" % (
+            num(es["x"], 100, 3), num(es["y"], 100, 3), num(es["z"], 100, 3), num(es["euc"], 100, 3), es["n"]))
+    if oe:
+        out.append("- obstacle estimation RMS Euc: %s cm (%d predictions)" % (num(oe["euc"], 100, 2), oe["n"]))
+    return out
+
+
+def _delay_lines(d):
+    out = []
+    link = d["link"]
+    if "tau_new" in d and d["tau_new"]:
+        tn = d["tau_new"]
+        out.append("- delay (%s, %d samples, %d rejected): tau_hat %s at the end; tau_new mean %s, p50 %s, p99 %s, max %s" % (
+            d["method"] or "?", d["samples"], d["rejected"], _ms(d["tau_hat_final"]),
+            _ms(tn["mean"]), _ms(tn["p50"]), _ms(tn["p99"]), _ms(tn["max"])))
+    if link["closed_loop"] is not None:
+        out.append("- link emulator (%s): true mean delay down %s + up %s = %s" % (
+            link["profile"] or "?", _ms(link["down"]), _ms(link["up"]), _ms(link["closed_loop"])))
+    return out
+
+
+def _command_lines(c):
+    out = []
+    for key, what in (("edge", "cmd_stamped sent (edge stamps)"), ("onboard", "cmd_stamped received onboard")):
+        r = c.get(key)
+        if r:
+            out.append("- %s: %s mean, 1 s bins %s to %s, largest gap %s" % (
+                what, num(r["mean"], 1, 2, " Hz"), num(r["bin_min"], 1, 0), num(r["bin_max"], 1, 0, " Hz"),
+                _ms(r["max_gap"], 0)))
+    for key, what in (("lost_down", "commands that never arrived onboard"),
+                      ("lost_loopback", "commands that never came back as cmd_old")):
+        if key in c:
+            out.append("- %s: %.2f%%" % (what, 100 * c[key]))
+    return out
+
+
+def _solver_lines(ss, lat):
+    out = []
+    if ss:
+        st = ss["solve_time"]
+        out.append("- solver %s: solve time p50 %s, p95 %s, p99 %s, max %s; deadline misses %d of %d; success %.1f%%; modes %s" % (
+            ss["solver"] or "?", _ms(st["p50"], 2), _ms(st["p95"], 2), _ms(st["p99"], 2),
+            _ms(st["max"], 2), ss["deadline_missed"], ss["steps"], 100 * ss["success_share"],
+            ", ".join("%s %d" % kv for kv in sorted(ss["modes"].items()))))
+    if lat:
+        out.append("- odometry arrival to command recorded, at the edge: p50 %s, p99 %s, max %s" % (
+            _ms(lat["p50"]), _ms(lat["p99"]), _ms(lat["max"])))
+    return out
+
+
+def _throw_table(m):
+    if not m["throws"]:
+        return []
+    r_s, r_d, t0 = m["r_s"], m["r_d"], m["t0"]
+    out = ["", "| throw | launch (s) | ball gone (s) | closest (s) | min distance (cm) | >= r_d | >= r_s + r_d | recovery (s) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for i, th in enumerate(m["throws"]):
+        dmin = th["min_distance"]
+        out.append("| %d | %s | %s | %s | %s | %s | %s | %s |" % (
+            i + 1, num(th["launch"] - t0), num(th["end"] - t0),
+            num(None if th["t_min"] is None else th["t_min"] - t0), num(dmin, 100, 1),
+            met(None if dmin is None or r_d is None else dmin >= r_d),
+            met(None if dmin is None or r_d is None or r_s is None else dmin >= r_s + r_d),
+            "not recovered" if th.get("recovery") is None else num(th["recovery"])))
+    out.append("")
+    out.append("Recovery: from the closest approach until the error stays below 10 cm (until the next throw, at most 5 s). "
+               "r_s = %s m, r_d = %s m." % (num(r_s), num(r_d)))
+    return out
+
+
+def run_details(run, m):
+    """The "Per run" subsection of one run."""
+    return (["### %s" % run.name, ""] + _run_header(m) + _error_lines(m) + _delay_lines(m["delay"])
+            + _command_lines(m["commands"]) + _solver_lines(m["solver_stats"], m["edge_latency"]) + _throw_table(m))
+
+
+def _resource_summary(runs):
+    md = ["", "## CPU and memory per process", "",
+          "CPU over the flight in %% of one core (the machine has %d); peak RSS since the process "
+          "started. `edge/*` is the edge graph (its master included when the runner started it)." % os.cpu_count(),
+          "", "| run | edge CPU % | edge peak RSS sum (MiB) | all CPU % | busiest processes |", "|---|---|---|---|---|"]
+    for run in runs:
+        rows = [r for r in run.meta["resources"] if isinstance(r, dict)]
+        edge = [r for r in rows if str(r.get("process", "")).startswith(("edge/", "roscore_edge/"))]
+        top = sorted(rows, key=lambda r: -float(r.get("cpu_percent", 0)))[:4]
+        md.append("| %s | %.1f | %.0f | %.1f | %s |" % (
+            run.name, sum(float(r.get("cpu_percent", 0)) for r in edge),
+            sum(float(r.get("rss_peak_mib", 0)) for r in edge),
+            sum(float(r.get("cpu_percent", 0)) for r in rows),
+            ", ".join("%s %.0f%%" % (r.get("process"), float(r.get("cpu_percent", 0))) for r in top)))
+    return md
+
+
+def resources(runs):
+    """CPU and peak memory per process, as the mission runner measured them (run.yaml)."""
+    runs = [r for r in runs if isinstance(r.meta.get("resources"), list) and r.meta["resources"]]
+    if not runs:
+        return []
+    md = _resource_summary(runs)
+    run = runs[0]
+    md += ["", "Per process, %s:" % run.name, "", "| process | CPU % | peak RSS (MiB) |", "|---|---|---|"]
+    for r in run.meta["resources"]:
+        if isinstance(r, dict):
+            md.append("| %s | %s | %s |" % (r.get("process"), r.get("cpu_percent"), r.get("rss_peak_mib")))
+    return md
+
+
+def document(runs, groups, metrics, fig_paths, missing):
+    """The whole report.md as lines. ``groups``: {link profile: [runs]}; ``fig_paths``:
+    [(caption, file name)]; ``missing``: {run name or "figures": [what was not computed]}."""
+    md = ["# PACED-5G mission report", "", INTRO, "", "## Runs", ""] + runs_table(runs, metrics)
+    for tag, group in groups.items():
+        md += ["", "## Table II: position tracking, link profile %s" % tag, ""] + table2(group, metrics)
+        targets = target_table(group, metrics)
+        if targets:
+            md += ["", "### Targets, link profile %s" % tag, ""] + targets
+    if len(groups) > 1:
+        md += ["", "## Across link profiles (where compensation stops being enough)", ""] + profiles(groups, metrics)
+    md += ["", "## Per run"]
+    for run in runs:
+        md += [""] + run_details(run, metrics[run.name])
+    md += resources(runs)
+    if fig_paths:
+        md += ["", "## Figures"]
+        for caption, fname in fig_paths:
+            md += ["", "### %s" % caption, "", "![%s](%s)" % (caption, fname)]
+    missing = [(k, v) for k, v in missing.items() if v]
+    if missing:
+        md += ["", "## Not computed", ""]
+        for name, items in missing:
+            md += ["- %s: %s" % (name, item) for item in items]
+    return md

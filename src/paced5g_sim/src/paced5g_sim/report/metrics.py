@@ -1,0 +1,229 @@
+"""The metrics of one run: what the report prints and the integration tests check on bags.
+
+Every function takes a run directory (read on each call) or a loaded :class:`Run` (read
+once: load it with :func:`load_run`, re-exported here, and pass it on). Distances in metres,
+times in seconds; a ``window`` is ``(t_start, t_end)`` in absolute stamps, by default the
+run's evaluation window (:meth:`Run.window`).
+"""
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+
+from paced5g_msgs.modes import MODE_NAMES
+from paced5g_sim.report import timeseries as T
+from paced5g_sim.report.link import link_delays
+from paced5g_sim.report.run import RECOVERY_TOL, Run, load_run, most_common
+
+__all__ = ["Run", "load_run", "tracking_series", "tracking_rms", "estimation_series", "estimation_rms",
+           "obstacle_distance_series", "throws", "obstacle_min_distance", "recovery_time", "delay_summary",
+           "command_rate", "solver_summary", "edge_latency"]
+
+
+def _as_run(run):
+    return run if isinstance(run, Run) else load_run(run)
+
+
+def _window(run, window):
+    return run.window() if window is None else tuple(window)
+
+
+def tracking_series(run, window=None):
+    """(t, e) actual minus reference [m] inside ``window`` (default: the run's), or None."""
+    run = _as_run(run)
+    ref, act = run.get("reference"), run.actual()
+    if ref is None or act is None:
+        return None
+    return T.tracking_error(act[0], act[1], ref["t"], ref["p"], _window(run, window) if window is not False else None)
+
+
+def tracking_rms(run, window=None):
+    """RMS tracking error {"x","y","z","euc","mean_euc","max_euc","n"} [m], "actual" source and
+    the window used; None without reference or actual position.
+    """
+    run = _as_run(run)
+    w = _window(run, window)
+    ts = tracking_series(run, w)
+    if ts is None:
+        return None
+    res = T.rms_xyz(ts[1])
+    if res is not None:
+        res.update(window=w, actual=run.actual()[2])
+    return res
+
+
+def estimation_series(run, window=None, which="uav"):
+    """(t_target, e) predicted minus true at measurement_stamp + tau [m], or None."""
+    run = _as_run(run)
+    ps = run.get("%s/predicted_state" % which)
+    if ps is None:
+        return None
+    w = _window(run, window) if window is not False else None
+    if which == "uav":
+        act = run.actual()
+        if act is None:
+            return None
+        t_true, p_true, active = act[0], act[1], ps["active"] > 0.5
+    else:
+        track = run.obstacle_track()
+        if track is None:
+            return None
+        t_true, p_true = track[0][track[3]], track[2][track[3]]
+        active = ps["active"] > 0.5
+    return T.estimation_error(ps["t_meas"], ps["tau"], ps["p"], t_true, p_true, active, w)
+
+
+def estimation_rms(run, window=None, which="uav"):
+    """RMS estimation error (as :func:`tracking_rms`) of the UAV's or the obstacle's prediction."""
+    run = _as_run(run)
+    w = _window(run, window)
+    es = estimation_series(run, w, which)
+    if es is None:
+        return None
+    res = T.rms_xyz(es[1])
+    if res is not None:
+        res.update(window=w, actual=run.actual()[2] if which == "uav" else run.obstacle_track()[4])
+    return res
+
+
+def obstacle_distance_series(run):
+    """(t, d) UAV-ball centre distance [m] while the ball is active, or None."""
+    track = _as_run(run).obstacle_track()
+    if track is None:
+        return None
+    t, p_uav, p_ball, active, _ = track
+    d = np.linalg.norm(np.asarray(p_uav) - np.asarray(p_ball), axis=1)
+    ok = active & np.isfinite(d)
+    return t[ok], d[ok]
+
+
+def throws(run):
+    """Per throw: {"launch", "end", "min_distance" [m], "t_min"} (times absolute [s])."""
+    run = _as_run(run)
+    track = run.obstacle_track()
+    if track is None:
+        return []
+    t, _, _, active, _ = track
+    dist = obstacle_distance_series(run)
+    out = []
+    for a, b in T.intervals(t, active):
+        d, tm = T.closest_approach(dist[0], dist[1], (a, b))
+        out.append({"launch": a, "end": b, "min_distance": d, "t_min": tm})
+    return out
+
+
+def obstacle_min_distance(run):
+    """Smallest UAV-ball distance [m] over all throws (None if no throw), and the per-throw list."""
+    per = throws(run)
+    ds = [x["min_distance"] for x in per if x["min_distance"] is not None]
+    return (min(ds) if ds else None), per
+
+
+def recovery_time(run, tol=RECOVERY_TOL, since="closest", horizon=5.0):
+    """Per throw, seconds until the UAV is back within ``tol`` [m] of the reference for good,
+    counted from the ball's closest approach (``since="closest"``) or its launch
+    (``since="launch"``); None where it did not recover within ``horizon`` or before the next throw.
+    """
+    run = _as_run(run)
+    per = throws(run)
+    ts = tracking_series(run, window=False)
+    if ts is None or not per:
+        return []
+    norm = np.linalg.norm(ts[1], axis=1)
+    out = []
+    for i, th in enumerate(per):
+        t_from = th["t_min"] if since == "closest" and th["t_min"] is not None else th["launch"]
+        t_stop = per[i + 1]["launch"] if i + 1 < len(per) else None
+        out.append(T.recovery_after(ts[0], norm, t_from, tol, horizon, t_stop))
+    return out
+
+
+def delay_summary(run, window=None):
+    """Measured closed-loop delay (/delay) against the link emulator's true mean."""
+    run = _as_run(run)
+    d = run.get("delay")
+    link = link_delays(run.link)
+    out = {"link": link}
+    if d is None or not len(d["t"]):
+        return out
+    w = _window(run, window)
+    sel = T.in_window(d["t"], w)
+    if not sel.any():
+        sel = np.ones(len(d["t"]), dtype=bool)
+    out["tau_new"] = T.percentiles(d["tau_new"][sel])
+    out["tau_hat_final"] = float(d["tau_hat"][-1])
+    out["tau_hat_mean"] = float(np.mean(d["tau_hat"][sel]))
+    out["samples"], out["rejected"] = int(d["samples"][-1]), int(d["rejected"][-1])
+    out["method"] = most_common(d["method"])
+    if link["closed_loop"]:
+        out["tau_hat_rel_error"] = (out["tau_hat_final"] - link["closed_loop"]) / link["closed_loop"]
+        # The loop-back also carries the edge's own share (the paper's d3: the stamp is taken
+        # before the solve), measured here without the estimator: the edge recorder's receipt
+        # of each command minus its stamp.
+        cmd = run.get("cmd_stamped", "edge")
+        if cmd is not None and len(cmd["t"]) and "bag_t" in cmd:
+            out["edge_share"] = float(np.median(cmd["bag_t"] - cmd["t"]))
+            out["closed_loop_truth"] = link["closed_loop"] + out["edge_share"]
+            out["tau_hat_rel_error_closed_loop"] = (out["tau_hat_final"] - out["closed_loop_truth"]) / \
+                out["closed_loop_truth"]
+    return out
+
+
+def command_rate(run, window=None):
+    """Rate of /cmd_stamped on the edge (header stamps) and arrivals onboard (record times),
+    and the share of commands that never arrived onboard or never came back as cmd_old.
+    """
+    run = _as_run(run)
+    w = _window(run, window)
+    out = {}
+    edge = run.get("cmd_stamped", "edge")
+    onboard = run.get("cmd_stamped", "onboard")
+    if edge is not None:
+        out["edge"] = T.rate(edge["t"], w)
+    if onboard is not None:
+        out["onboard"] = T.rate(onboard["bag_t"], w)
+    old = run.get("cmd_old")
+    if edge is not None:
+        sent = set(edge["seq"][T.in_window(edge["t"], w)].astype(np.int64).tolist())
+        if sent:
+            for key, s in (("lost_down", onboard), ("lost_loopback", old)):
+                if s is not None:
+                    got = set(s["seq"].astype(np.int64).tolist())
+                    out[key] = 1.0 - len(sent & got) / len(sent)
+    return out
+
+
+def solver_summary(run, window=None):
+    """Solve time [s] percentiles, deadline misses, success share and modes from /mpc/diagnostics."""
+    run = _as_run(run)
+    d = run.get("mpc/diagnostics")
+    if d is None or not len(d["t"]):
+        return None
+    sel = T.in_window(d["t"], _window(run, window))
+    if not sel.any():
+        sel = np.ones(len(d["t"]), dtype=bool)
+    modes = collections.Counter(MODE_NAMES.get(int(m), str(int(m))) for m in d["mode"][sel])
+    return {"solve_time": T.percentiles(d["solve_time"][sel], (50, 95, 99)), "steps": int(sel.sum()),
+            "deadline_missed": int(np.sum(d["deadline_missed"][sel] > 0.5)),
+            "deadline_miss_share": float(np.mean(d["deadline_missed"][sel] > 0.5)),
+            "success_share": float(np.mean(d["success"][sel] > 0.5)), "modes": dict(modes),
+            "solver": run.solver}
+
+
+def edge_latency(run, window=None):
+    """Odometry arriving at the edge to the command leaving it [s], approximated from the edge
+    bag: the recorder's receipt of each /cmd_stamped minus measurement_received of the newest
+    uav/predicted_state made before that command's stamp. Includes the recorder's own latency.
+    """
+    run = _as_run(run)
+    cmd, ps = run.get("cmd_stamped", "edge"), run.get("uav/predicted_state")
+    if cmd is None or ps is None or not len(ps["t"]):
+        return None
+    order = np.argsort(ps["t"])
+    t_ps, recv = ps["t"][order], ps["t_recv"][order]
+    sel = T.in_window(cmd["t"], _window(run, window))
+    idx = np.searchsorted(t_ps, cmd["t"][sel], side="right") - 1
+    ok = idx >= 0
+    lat = cmd["bag_t"][sel][ok] - recv[idx[ok]]
+    return T.percentiles(lat, (50, 99))
