@@ -87,8 +87,8 @@ fi
   set +u
   . "$PACED5G_ROOT/scripts/env.sh"
   cfg="$PACED5G_ROOT/src/paced5g_control/config"
-  python -m paced5g_control.solver_cache --build "${PACED5G_SOLVER_CACHE:-$PACED5G_STATE/solver_cache}" \
-    "$cfg/model.yaml" "$cfg/optimizer.yaml" >"$PACED5G_STATE/solver_cache.log" 2>&1 \
+  python -m paced5g_control.solver_build --build "${PACED5G_SOLVER_CACHE:-$PACED5G_STATE/solver_cache}" \
+    "$cfg/model.yaml" "$cfg/nmpc.yaml" "$cfg/optimizer.yaml" >"$PACED5G_STATE/solver_cache.log" 2>&1 \
     || { cat "$PACED5G_STATE/solver_cache.log"; exit 1; }
   log "solver: $(tail -1 "$PACED5G_STATE/solver_cache.log")"
 )

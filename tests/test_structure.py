@@ -99,7 +99,7 @@ def test_imports_point_down_and_are_declared(pkg):
 def _graph():
     """Module -> workspace modules it imports (submodule names resolved to files that exist)."""
     modules = {}
-    for pkg, path, _ in _all_files():
+    for _pkg, path, _ in _all_files():
         mod = _module_of(path)
         if mod:
             modules[mod] = path

@@ -55,7 +55,7 @@ def _tracked_text_files():
     import subprocess
 
     out = subprocess.run(["git", "ls-files", "src", "scripts", "docker", "k8s", "tests", "docs"], cwd=ROOT,
-                         stdout=subprocess.PIPE, check=True, universal_newlines=True).stdout.split()
+                         stdout=subprocess.PIPE, check=True, text=True).stdout.split()
     for rel in out:
         path = os.path.join(ROOT, rel)
         if os.path.isfile(path) and rel != "tests/test_workspace.py":

@@ -59,7 +59,7 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
           env:
             - name: PACED5G_SOLVER_CACHE
               value: /var/cache/paced5g/solver-cache

@@ -16,6 +16,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rospkg</exec_depend>
   <!-- casadi comes from PyPI (requirements.txt): it has no rosdep key on Debian 12 -->
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>

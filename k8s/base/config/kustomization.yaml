@@ -8,5 +8,6 @@ configMapGenerator:
       - estimator.yaml
       - model.yaml
       - mpc.yaml
+      - nmpc.yaml
       - optimizer.yaml
       - trajectory.yaml

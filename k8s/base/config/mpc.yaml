@@ -1,9 +1,9 @@
-# MPC pod (paper Sec. III): at `rate` takes a stamp, aligns the reference with the predicted
-# state, calls optimizer/solve, publishes cmd_stamped and mpc/diagnostics. See mpc_core.py.
+# MPC pod (paper Sec. III): every nmpc.Ts (config/nmpc.yaml) takes a stamp, aligns the reference
+# with the predicted state, calls optimizer/solve, publishes cmd_stamped and mpc/diagnostics.
+# See mpc_core.py; typed: paced5g_control.params.MpcConfig.
 mpc:
-  rate: 30.0              # [Hz]; must match nmpc.Ts (optimizer.yaml)
   wait_for_state: 0.012   # [s] a step waits up to this for the next prediction (100 Hz odometry), so it
-                          # solves from a fresh one; steps stay on the 30 Hz grid (0: plain timer)
+                          # solves from a fresh one; steps stay on the 1/Ts grid (0: plain timer)
   time_budget: 0.025      # optimizer call timeout [s]: later, the fallback command is sent
   state_max_age: 0.25     # no new prediction for this long: the state is stale -> fallback [s]
   reference_max_age: 1.0  # older reference: counted as stale, its end is held [s]

@@ -1,8 +1,6 @@
-# Trajectory generator (edge pod). Loaded by launch files and by the Kubernetes ConfigMap.
+# Trajectory generator (edge pod; typed: paced5g_control.params.TrajectoryConfig). It publishes
+# every nmpc.Ts (config/nmpc.yaml) N + 1 + extra_points points, nmpc.Ts apart.
 trajectory_generator:
-  rate: 30.0          # publish rate [Hz]
-  dt: 0.0333333333    # reference sample time Ts [s] (= MPC Ts)
-  horizon: 60         # N: points published = N + 1 + extra_points
   extra_points: 15    # beyond the horizon, so the MPC can align a delayed state without extrapolating
   shape: fast_circle  # circle (paper: w = 0.05 rad/s), fast_circle, hover, figure_eight, waypoints
   hold: 0.0           # hold the first point this long before the shape starts (take-off) [s]

@@ -1,7 +1,9 @@
 <launch>
   <!-- The four control pods of the edge graph (paper Sec. III): trajectory_generator,
        state_estimator, optimizer, mpc. Parameters come from config/*.yaml, keyed by node name
-       and loaded at the launch root; the args below override single values when not empty. -->
+       or by a shared section (uav_model, nmpc: Ts, N) and loaded at the launch root; which
+       sections each node reads is paced5g_control.params.NODE_SECTIONS. The args below
+       override single values when not empty. -->
   <arg name="predictor" default=""/>     <!-- rollout | paper | none (state_estimator/predictor) -->
   <arg name="compensation" default=""/>  <!-- true | false: false is the paper's "without estimator" -->
   <arg name="solver" default=""/>        <!-- rti_hpipm | ipopt | panoc (optimizer/solver) -->
@@ -10,6 +12,7 @@
   <arg name="cache_dir" default=""/>     <!-- optimizer/cache_dir -->
 
   <rosparam command="load" file="$(find paced5g_control)/config/model.yaml"/>
+  <rosparam command="load" file="$(find paced5g_control)/config/nmpc.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/estimator.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/optimizer.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/mpc.yaml"/>

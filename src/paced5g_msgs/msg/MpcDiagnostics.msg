@@ -4,7 +4,7 @@ Header header
 uint64 seq                 # seq of that command
 string solver              # "rti_hpipm", "ipopt", "panoc", ...
 string status              # solver's own status string
-bool success               # solver reported success (an RTI step counts as success)
+bool success               # the optimizer solved this step (false: a fallback was sent)
 uint8 mode                 # ControlStamped.MODE_* of the command sent
 uint32 iterations
 float64 solve_time         # wall time of the solve [s]
@@ -14,7 +14,6 @@ float64 min_obstacle_distance # smallest predicted UAV-obstacle distance over th
 float64 tau                # delay the initial state was predicted over [s]
 float64 reference_offset   # time shift applied to align the reference with the state [s]
 bool deadline_missed       # the step took longer than its period
-geometry_msgs/Point[] predicted_positions # predicted UAV path over the horizon [m]
-# free-form counters (stale/invalid inputs etc.); names[i] goes with values[i]
-string[] counter_names
-uint64[] counter_values
+float64[] predicted_positions # predicted UAV path behind the command, rows of 3 [x, y, z] [m] (empty: hover)
+# Cumulative counters are not here: the mpc and optimizer nodes publish them at 1 Hz on
+# diagnostics (diagnostic_msgs/DiagnosticArray).

@@ -16,8 +16,7 @@ import os
 import sys
 import time
 
-from paced5g_control.model import ModelParams
-from paced5g_control.nmpc import NmpcConfig
+from paced5g_control.params import ModelParams, NmpcConfig
 from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.solvers import DEFAULT_SOLVER
 from paced5g_sim.closed_loop import LoopConfig, run

@@ -24,8 +24,9 @@ import timeit
 import numpy as np
 
 from paced5g_control.estimation_core import StateEstimatorCore
-from paced5g_control.model import ModelParams, integrate
+from paced5g_control.model import integrate
 from paced5g_control.odometry import OdometrySample
+from paced5g_control.params import ModelParams
 from paced5g_control.predictor import make_predictor
 from paced5g_control.trajectory import make_shape
 

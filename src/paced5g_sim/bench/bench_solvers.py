@@ -21,8 +21,7 @@ import time
 
 import numpy as np
 
-from paced5g_control.model import ModelParams
-from paced5g_control.nmpc import NmpcConfig
+from paced5g_control.params import ModelParams, NmpcConfig
 from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.solvers import DEFAULT_SOLVER
 from paced5g_sim.closed_loop import LoopConfig, run
@@ -62,6 +61,11 @@ def main(argv=None):
             r = run(cfg, model, optimizers[name])
             results[name].append(r)
             print("# %s flown in %.0f s" % (name, time.monotonic() - t0), flush=True)
+    return _report(names, results)
+
+
+def _report(names, results):
+    """Print one table row per flight, then the targets; 0 if they are met."""
     header = ("| solver | p50 ms | p95 ms | p99 ms | max ms | CPU p50 ms | failures | RMS cm | max err cm | "
               "closest cm | true viol. cm | pred. viol. cm | bound/rate excess |")
     print()

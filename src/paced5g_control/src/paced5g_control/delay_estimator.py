@@ -31,14 +31,18 @@ import math
 
 import numpy as np
 
-METHODS = ("cumulative", "ewma", "window")
+from paced5g_control.params import DelayConfig, typed
+
 REJECT_REASONS = ("non_finite", "negative", "above_max", "outlier")
 
 _MAD_TO_SIGMA = 1.4826  # MAD of a normal distribution times this is its standard deviation
 
 
 class DelayEstimator:
-    """Screening and counters shared by the three methods; subclasses define ``_fold``."""
+    """Screening and counters shared by the three methods; subclasses define ``_fold``.
+
+    Build one with :func:`make_delay_estimator`: the settings are checked there (DelayConfig).
+    """
 
     method = None
 
@@ -49,12 +53,6 @@ class DelayEstimator:
         self.outlier_k = float(outlier_k)
         self.outlier_min_samples = int(outlier_min_samples)
         self.outlier_floor = float(outlier_floor)
-        if not (math.isfinite(self.prior) and 0.0 <= self.prior <= self.max_delay):
-            raise ValueError("delay prior must be in [0, max_delay], got %r" % (prior,))
-        if not self.max_delay > 0.0:
-            raise ValueError("max_delay must be positive, got %r" % (max_delay,))
-        if int(outlier_history) < 3 or self.outlier_floor < 0.0:
-            raise ValueError("outlier_history must be >= 3 and outlier_floor >= 0")
         self._reference = collections.deque(maxlen=int(outlier_history))
         self.tau_hat = self.prior
         self.samples = 0            # accepted samples
@@ -123,8 +121,6 @@ class EwmaDelayEstimator(DelayEstimator):
     def __init__(self, weight=0.05, **kw):
         super().__init__(**kw)
         self.weight = float(weight)
-        if not 0.0 < self.weight <= 1.0:
-            raise ValueError("ewma weight must be in (0, 1], got %r" % (weight,))
 
     def _fold(self, tau_new):
         if self.samples == 1:
@@ -139,8 +135,6 @@ class WindowDelayEstimator(DelayEstimator):
 
     def __init__(self, window=60, **kw):
         super().__init__(**kw)
-        if int(window) < 1:
-            raise ValueError("delay window must be >= 1, got %r" % (window,))
         self._window = collections.deque(maxlen=int(window))
 
     def _fold(self, tau_new):
@@ -150,25 +144,14 @@ class WindowDelayEstimator(DelayEstimator):
 
 _CLASSES = {"cumulative": CumulativeDelayEstimator, "ewma": EwmaDelayEstimator,
             "window": WindowDelayEstimator}
-_COMMON = ("prior", "max_delay", "outlier_k", "outlier_history", "outlier_min_samples", "outlier_floor")
-_SPECIFIC = {"cumulative": (), "ewma": ("weight",), "window": ("window",)}
 
 
-def make_delay_estimator(cfg):
-    """Build an estimator from a mapping like ``state_estimator/delay`` in config/estimator.yaml.
-
-    Keys: ``method`` (default "cumulative") and the constructor arguments above; ``ewma_weight``
-    and ``window`` may sit next to the others whatever the method (only the chosen method's
-    key is used). Unknown keys raise ValueError, so a typo does not pass silently.
-    """
-    cfg = dict(cfg or {})
-    method = cfg.pop("method", "cumulative")
-    if method not in _CLASSES:
-        raise ValueError("delay method must be one of %s, got %r" % (METHODS, method))
-    if "ewma_weight" in cfg:
-        cfg["weight"] = cfg.pop("ewma_weight")
-    unknown = set(cfg) - set(_COMMON) - {"weight", "window"}
-    if unknown:
-        raise ValueError("unknown delay estimator settings: %s" % sorted(unknown))
-    kw = {k: cfg[k] for k in _COMMON + _SPECIFIC[method] if k in cfg}
-    return _CLASSES[method](**kw)
+def make_delay_estimator(cfg=None):
+    """The estimator a DelayConfig (``state_estimator/delay`` of config/estimator.yaml, or its
+    mapping; None: defaults) describes; only the chosen method's own key (``ewma_weight`` or
+    ``window``) is used."""
+    c = typed(DelayConfig, cfg)
+    common = dict(prior=c.prior, max_delay=c.max_delay, outlier_k=c.outlier_k, outlier_history=c.outlier_history,
+                  outlier_min_samples=c.outlier_min_samples, outlier_floor=c.outlier_floor)
+    specific = {"cumulative": {}, "ewma": {"weight": c.ewma_weight}, "window": {"window": c.window}}[c.method]
+    return _CLASSES[c.method](**common, **specific)

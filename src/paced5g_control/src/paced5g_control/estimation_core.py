@@ -15,6 +15,7 @@ import numpy as np
 from paced5g_control.command_history import CommandHistory
 from paced5g_control.delay_estimator import make_delay_estimator
 from paced5g_control.odometry import state_vector
+from paced5g_control.params import EstimatorConfig, typed
 from paced5g_control.predictor import OBSTACLE_MODELS, make_predictor
 
 Prediction = collections.namedtuple(
@@ -26,42 +27,26 @@ Prediction.__doc__ = ("A prediction: active (False: no valid state), x (ndarray(
 # applied_seq: command applied on board when the odometry was taken; elapsed: for how long [s]
 _Received = collections.namedtuple("_Received", "sample arrival applied_seq elapsed")
 
-DEFAULTS = {
-    "compensation": True,           # False: the paper's "without estimator" (tau = 0)
-    "predictor": "rollout",         # rollout | paper | none
-    "paper_position_velocity": "old",  # eq. 11 velocity of the paper predictor: old | new | mean
-    "rollout_max_step": 0.02,       # RK4 step of the rollout [s] (error ~1e-8 m at 0.15 s)
-    "obstacle_model": "ballistic",  # ballistic (exact free fall) | euler (the paper's eq. 15)
-    "obstacle_max_age": 0.5,        # obstacle odometry older than this [s] is treated as absent
-    "max_tau": 0.5,                 # predictions never reach further than this [s] (clamped, counted)
-    "history_size": 256,            # commands kept for the rollout
-    "delay": {},                    # delay_estimator.make_delay_estimator settings
-}
-
 
 class StateEstimatorCore:
     """Delay estimator + command history + predictor, fed with plain numbers."""
 
     def __init__(self, params, cfg=None):
-        cfg = dict(cfg or {})
-        unknown = set(cfg) - set(DEFAULTS)
-        if unknown:
-            raise ValueError("unknown state_estimator settings: %s" % sorted(unknown))
-        c = dict(DEFAULTS, **cfg)
+        """``params``: ModelParams; ``cfg``: an EstimatorConfig (or its mapping; None: defaults)."""
+        c = typed(EstimatorConfig, cfg)
+        self.cfg = c
         self.params = params
-        self.compensation = bool(c["compensation"])
-        name = c["predictor"] if self.compensation else "none"
-        kw = {"paper": {"position_velocity": c["paper_position_velocity"]},
-              "rollout": {"max_step": float(c["rollout_max_step"])}}.get(name, {})
+        self.compensation = c.compensation
+        name = c.predictor if self.compensation else "none"
+        kw = {"paper": {"position_velocity": c.paper_position_velocity},
+              "rollout": {"max_step": c.rollout_max_step}}.get(name, {})
         self.predictor = make_predictor(name, params, **kw)
-        if c["obstacle_model"] not in OBSTACLE_MODELS:
-            raise ValueError("obstacle_model must be one of %s" % sorted(OBSTACLE_MODELS))
-        self.obstacle_model = c["obstacle_model"]
+        self.obstacle_model = c.obstacle_model
         self._predict_obstacle = OBSTACLE_MODELS[self.obstacle_model]
-        self.obstacle_max_age = float(c["obstacle_max_age"])
-        self.max_tau = float(c["max_tau"])
-        self.delay = make_delay_estimator(c["delay"])
-        self.history = CommandHistory(int(c["history_size"]))
+        self.obstacle_max_age = c.obstacle_max_age
+        self.max_tau = c.max_tau
+        self.delay = make_delay_estimator(c.delay)
+        self.history = CommandHistory(c.history_size)
         self.counters = collections.Counter()
         self._uav = None
         self._obstacle = None

@@ -13,47 +13,14 @@ shifting time (the command computed now acts tau later).
 With yaw 0 and ZYX Euler angles the thrust direction (third column of R) is
 [cos(phi) sin(theta), -sin(phi), cos(phi) cos(theta)]: positive pitch pushes toward +x,
 positive roll toward -y.
-"""
-from dataclasses import dataclass, field
 
+The parameters p (m, G, A, alpha, K) are a paced5g_control.params.ModelParams; this module only
+defines the dimensions and the equations, so that the parameter sets can import them.
+"""
 import numpy as np
 
 NX = 8
 NU = 3
-
-
-@dataclass
-class ModelParams:
-    mass: float = 0.027                     # m [kg] (Crazyflie 2.0)
-    gravity: float = 9.81                   # |G| [m/s^2]
-    drag: tuple = (0.23, 0.23, 0.1)         # diagonal of A [1/s]
-    alpha_phi: float = 0.2                  # roll time constant [s]
-    alpha_theta: float = 0.2                # pitch time constant [s]
-    k_phi: float = 1.0                      # roll gain K_phi
-    k_theta: float = 1.0                    # pitch gain K_theta
-    extra: dict = field(default_factory=dict)
-
-    @classmethod
-    def from_dict(cls, d):
-        """Build from the ``uav_model`` mapping of config/model.yaml; unknown keys go to extra."""
-        d = dict(d or {})
-        known = {k: d.pop(k) for k in list(d) if k in cls.__dataclass_fields__ and k != "extra"}
-        if "drag" in known:
-            known["drag"] = tuple(float(a) for a in known["drag"])
-            if len(known["drag"]) != 3:
-                raise ValueError("uav_model.drag must have 3 entries, got %r" % (known["drag"],))
-        p = cls(**known, extra=d)
-        if not (p.mass > 0 and p.alpha_phi > 0 and p.alpha_theta > 0):
-            raise ValueError("uav_model: mass and time constants must be positive: %r" % (p,))
-        return p
-
-    @property
-    def hover_thrust(self):
-        """F that balances gravity at level attitude [N]."""
-        return self.mass * self.gravity
-
-    def hover_input(self):
-        return np.array([self.hover_thrust, 0.0, 0.0])
 
 
 def _backend(x):

@@ -1,6 +1,6 @@
 """The MPC pod's logic without ROS: input checks, reference alignment, requests, fallback.
 
-Every 1/rate seconds the node takes a stamp ``now`` (before the solve), asks :meth:`MpcCore.prepare`
+Every nmpc.Ts seconds the node takes a stamp ``now`` (before the solve), asks :meth:`MpcCore.prepare`
 for a request, calls the optimizer with it and hands the answer (or the failure) to
 :meth:`MpcCore.finish`, which returns the command to publish.
 
@@ -22,25 +22,18 @@ most ``max_extrapolation`` seconds beyond its ends and held (zero velocity) furt
 Before the first valid state and reference nothing is sent: the onboard tunnel keeps the
 firmware's thrust lock released with zero-thrust commands until the first edge command, and a
 command computed without a state would fly blind. Afterwards a step always yields a command:
-a stale state (no prediction for ``state_max_age``) or a failed or late optimizer call uses
-the fallback chain of solver_guard (shifted plan, then hover).
+a stale state (no prediction for ``state_max_age``), an unsolved answer, or a failed, late or
+skipped (busy) optimizer call uses the one fallback, contract.fallback_command: the last solved
+plan shifted by the steps since, then hover. The optimizer keeps no plan of its own.
 """
 import collections
 import math
-from dataclasses import dataclass, fields
 
 import numpy as np
 
+from paced5g_control.contract import MpcRequest, Plan, clip_command, fallback_command
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import clip_command
-from paced5g_control.solver_guard import (
-    MODE_NAMES,
-    MODE_OPTIMAL,
-    MODE_UNCOMPENSATED,
-    MpcRequest,
-    Plan,
-    fallback_command,
-)
+from paced5g_msgs.modes import MODE_NAMES, MODE_OPTIMAL, MODE_UNCOMPENSATED
 
 StateInput = collections.namedtuple(
     "StateInput", "x tau measurement_stamp measurement_received made_at active predictor")
@@ -63,46 +56,10 @@ ReferenceInput.__doc__ = "A ReferenceHorizon: stamp of points[0] [s edge], dt [s
 COUNTERS = ("steps", "sent", "no_state", "no_reference", "state_invalid", "state_inactive", "state_out_of_order",
             "state_stale", "reference_invalid", "reference_out_of_order", "reference_stale",
             "reference_extrapolated", "reference_clamped", "obstacle_invalid", "obstacle_out_of_order",
-            "obstacle_absent", "obstacle_stale", "clock_unsynced", "optimizer_failure", "optimizer_timeout",
-            "optimizer_busy", "deadline_missed", "not_started", "mode_optimal", "mode_shifted", "mode_hover",
+            "obstacle_absent", "obstacle_stale", "clock_unsynced", "optimizer_unsolved", "optimizer_failure",
+            "optimizer_timeout", "optimizer_busy", "deadline_missed", "not_started", "mode_optimal", "mode_shifted", "mode_hover",
             "mode_uncompensated")
 
-
-@dataclass
-class MpcConfig:
-    """The ``mpc`` mapping of config/mpc.yaml (SI units)."""
-
-    rate: float = 30.0               # control rate [Hz]; Ts of the NMPC should be 1/rate
-    wait_for_state: float = 0.012    # a step waits this long for a fresh prediction (0: plain timer) [s]
-    time_budget: float = 0.025       # optimizer call timeout [s] (then the fallback is sent)
-    state_max_age: float = 0.25      # a prediction made longer ago than this is stale [s]
-    reference_max_age: float = 1.0   # an older reference is stale: its end point is held [s]
-    obstacle_max_age: float = 0.25   # an older obstacle prediction counts as no obstacle [s]
-    uplink_delay: float = -1.0       # d_up for the alignment [s]; < 0: auto (see module doc)
-    max_clock_offset: float = 0.5    # auto d_up is trusted up to this [s]
-    max_extrapolation: float = 0.5   # beyond the reference's ends, extrapolate this long [s]
-    service: str = "optimizer/solve"
-    service_wait: float = 30.0       # wait this long for the optimizer at start-up [s]
-
-    @classmethod
-    def from_dict(cls, d):
-        d = dict(d or {})
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError("unknown mpc parameters: %s" % ", ".join(unknown))
-        cfg = cls(**d)
-        for f in fields(cls):
-            if f.type is float or isinstance(f.default, float):
-                v = float(getattr(cfg, f.name))
-                if not math.isfinite(v):
-                    raise ValueError("mpc.%s must be finite" % f.name)
-                setattr(cfg, f.name, v)
-        if not (cfg.rate > 0 and cfg.time_budget > 0 and cfg.state_max_age > 0):
-            raise ValueError("mpc: rate, time_budget and state_max_age must be positive")
-        if not 0.0 <= cfg.wait_for_state < 1.0 / cfg.rate:
-            raise ValueError("mpc: wait_for_state must be in [0, 1/rate)")
-        return cfg
 
 
 def _hermite(p0, v0, p1, v1, a0, a1, h, s):
@@ -153,13 +110,16 @@ class MpcCore:
 
     def __init__(self, cfg, nmpc_cfg, model):
         self.cfg, self.nmpc, self.model = cfg, nmpc_cfg, model
+        cfg.check_with(nmpc_cfg)
         self.counters = collections.OrderedDict((k, 0) for k in COUNTERS)
         self.state = None
         self.obstacle = None
         self.reference = None
         self.u_prev = None            # last command sent
         self.seq = 0
-        self.plan = Plan()            # last optimal plan, for the fallback when the optimizer fails
+        self.plan = Plan()            # last solved plan, for the fallback
+        self.compensated = True       # the state of the current step's request was predicted
+        self.predicted = None         # predicted positions (K, 3) behind the last command sent, or None
 
     def count(self, key, n=1):
         self.counters[key] = self.counters.get(key, 0) + n
@@ -245,8 +205,9 @@ class MpcCore:
             self.count("reference_extrapolated")
         if n_clamp:
             self.count("reference_clamped")
+        self.compensated = st.predictor != "none"
         req = MpcRequest(x0=np.asarray(st.x, dtype=float), ref_pos=pos, ref_vel=vel, ref_acc=acc,
-                         u_prev=self.u_prev, compensated=st.predictor != "none", seq=self.seq + 1,
+                         u_prev=self.u_prev, compensated=self.compensated, seq=self.seq + 1,
                          time_budget=self.cfg.time_budget)
         ob = self.obstacle
         if ob is None or not ob.active:
@@ -259,49 +220,60 @@ class MpcCore:
         return req, info
 
     def finish(self, result, failure=""):
-        """The command for this step from the optimizer's MpcResult (None: it failed; ``failure``
+        """The command for this step from the optimizer's MpcResult (None: no answer; ``failure``
         names the counter to bump, "" when prepare already counted the reason).
 
-        Returns (u ndarray(3), mode, seq): finite and inside the bounds and the rate bounds
-        around the last command whatever ``result`` holds. Until the optimizer has produced a
-        first optimal command nothing is sent: (None, None, None), counted as ``not_started``.
+        The one fallback: without a solved, finite answer the last solved plan is shifted on,
+        then hover. Returns (u ndarray(3), mode, seq): finite and inside the bounds and the
+        rate bounds around the last command whatever ``result`` holds. Until the optimizer has
+        produced a first solved command nothing is sent: (None, None, None), counted as
+        ``not_started``.
         """
-        hover = self.model.hover_input()
-        u_prev = self.u_prev if self.u_prev is not None else hover
-        u = None
-        if result is not None:
-            u = np.asarray(result.u, dtype=float).reshape(-1)
-            if u.shape != (NU,) or not np.all(np.isfinite(u)):
-                failure, u = "optimizer_failure", None
+        u, failure = self._solved_input(result, failure)
         if failure:
             self.count(failure)
-        optimal = u is not None and int(result.mode) in (MODE_OPTIMAL, MODE_UNCOMPENSATED)
-        if self.u_prev is None and not optimal:
+        if self.u_prev is None and u is None:
             self.count("not_started")
             return None, None, None
-        if optimal:
-            mode = int(result.mode)
+        hover = self.model.hover_input()
+        u_prev = self.u_prev if self.u_prev is not None else hover
+        if u is not None:
+            mode = MODE_OPTIMAL if self.compensated else MODE_UNCOMPENSATED
             u = clip_command(u, u_prev, self.nmpc)
-            if result.u_plan is not None and len(result.u_plan):
-                plan = np.asarray(result.u_plan, dtype=float).reshape(-1, NU)
-                pos = result.predicted_positions
-                X = np.zeros((plan.shape[0] + 1, 3)) if pos is None else np.asarray(pos, float).reshape(-1, 3)
-                self.plan.set(plan, X)
-        elif u is not None:                   # the optimizer's own fallback: keep our plan in step
-            mode = int(result.mode)
-            u = clip_command(u, u_prev, self.nmpc)
-            self.plan.next_shifted()
+            self._keep_plan(result)
         else:
-            u, mode, _ = fallback_command(self.plan, u_prev, hover, self.nmpc)
-        self.count("mode_" + MODE_NAMES.get(mode, "optimal"))
+            u, mode, self.predicted = fallback_command(self.plan, u_prev, hover, self.nmpc)
+        self.count("mode_" + MODE_NAMES[mode])
         self.u_prev = u
         self.seq += 1
         self.count("sent")
         return u, mode, self.seq
 
+    @staticmethod
+    def _solved_input(result, failure):
+        """(the answer's input or None, the failure to count): an unsolved answer counts as
+        ``optimizer_unsolved``, a solved one with a malformed input as ``optimizer_failure``."""
+        if result is None:
+            return None, failure
+        if not result.solved:
+            return None, failure or "optimizer_unsolved"
+        u = None if result.u is None else np.asarray(result.u, dtype=float).reshape(-1)
+        if u is None or u.shape != (NU,) or not np.all(np.isfinite(u)):
+            return None, "optimizer_failure"
+        return u, failure
+
+    def _keep_plan(self, result):
+        """Store a solved answer's plan for the fallback (positions zero when it sent none)."""
+        pos = result.predicted_positions
+        self.predicted = None if pos is None else np.asarray(pos, dtype=float).reshape(-1, 3)
+        if result.u_plan is not None and len(result.u_plan):
+            plan = np.asarray(result.u_plan, dtype=float).reshape(-1, NU)
+            X = np.zeros((plan.shape[0] + 1, 3)) if self.predicted is None else self.predicted
+            self.plan.set(plan, X)
+
     def end_step(self, started, ended):
         """Deadline accounting: True (and counted) if the step took longer than its period."""
-        missed = (ended - started) > 1.0 / self.cfg.rate
+        missed = (ended - started) > self.nmpc.Ts
         if missed:
             self.count("deadline_missed")
         return missed

@@ -1,18 +1,19 @@
 """Conversions between paced5g_msgs and the ROS-free MPC core (used by the mpc and optimizer nodes).
 
 Needs the generated message modules (genpy) but no master: importable wherever the workspace
-is built. Times are converted to float seconds on the way in and back on the way out.
+is built. Times are converted to float seconds on the way in and back on the way out. The
+SolveMpc service carries flat row-major float64 arrays (one block each way instead of 61
+reference points and their sub-messages): they are filled from and read into numpy arrays.
 """
-import collections
 import math
 
 import numpy as np
 import rospy
-from geometry_msgs.msg import Point, Vector3
 
+from paced5g_control.contract import MpcRequest, MpcResult
+from paced5g_control.model import NU, NX
 from paced5g_control.mpc_core import ReferenceInput, StateInput
-from paced5g_control.solver_guard import MpcRequest, MpcResult
-from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, PredictedState, ReferencePoint
+from paced5g_msgs.msg import ControlStamped, MpcDiagnostics
 from paced5g_msgs.srv import SolveMpcRequest, SolveMpcResponse
 
 FRAME = "world"
@@ -33,6 +34,18 @@ def _xyz(v):
     return [v.x, v.y, v.z]
 
 
+def _flat(a):
+    """An array as the list of floats a float64[] field takes (empty for None)."""
+    return [] if a is None else np.asarray(a, dtype=float).reshape(-1).tolist()
+
+
+def _rows(values, width):
+    """A float64[] field as an (n, width) array, or None when it is empty or not whole rows."""
+    if not len(values) or len(values) % width:
+        return None
+    return np.asarray(values, dtype=float).reshape(-1, width)
+
+
 def state_from_msg(msg):
     """PredictedState -> StateInput (UAV: x has 8 entries, [p, v, roll, pitch])."""
     x = np.array(_xyz(msg.position) + _xyz(msg.velocity) + [msg.roll, msg.pitch], dtype=float)
@@ -41,69 +54,66 @@ def state_from_msg(msg):
 
 
 def reference_from_msg(msg):
-    pts = msg.points
-    return ReferenceInput(_sec(msg.header.stamp), float(msg.dt),
-                          np.array([_xyz(p.position) for p in pts], dtype=float).reshape(-1, 3),
-                          np.array([_xyz(p.velocity) for p in pts], dtype=float).reshape(-1, 3),
-                          np.array([_xyz(p.acceleration) for p in pts], dtype=float).reshape(-1, 3))
+    """ReferenceHorizon (the topic, one ReferencePoint per sample) -> ReferenceInput."""
+    pva = np.array([_xyz(p.position) + _xyz(p.velocity) + _xyz(p.acceleration) for p in msg.points],
+                   dtype=float).reshape(-1, 9)
+    return ReferenceInput(_sec(msg.header.stamp), float(msg.dt), pva[:, 0:3], pva[:, 3:6], pva[:, 6:9])
 
 
-def _state_msg(st, x, active):
-    m = PredictedState()
-    m.header.frame_id = FRAME
-    if st is not None:
-        m.header.stamp = _time(st.made_at)
-        m.measurement_stamp = _time(st.measurement_stamp)
-        m.measurement_received = _time(st.measurement_received)
-        m.tau = float(st.tau)
-        m.predictor = st.predictor
-    m.position = Point(*x[0:3])
-    m.velocity = Vector3(*x[3:6])
-    if len(x) >= 8:
-        m.roll, m.pitch = float(x[6]), float(x[7])
-    m.active = bool(active)
-    return m
-
-
-def request_to_msg(req, stamp, state, obstacle, t_x, Ts):
-    """MpcRequest (from MpcCore.prepare) -> SolveMpcRequest; the reference is stamped at t_x."""
+def request_to_msg(req, stamp):
+    """MpcRequest (from MpcCore.prepare) -> SolveMpcRequest stamped ``stamp`` [s edge]."""
     m = SolveMpcRequest()
     m.header.stamp = _time(stamp)
     m.header.frame_id = FRAME
     m.seq = int(req.seq)
-    m.uav = _state_msg(state, req.x0, True)
-    if req.obstacle_active:
-        m.obstacle = _state_msg(obstacle, np.r_[req.obstacle_pos, req.obstacle_vel], True)
-    else:
-        m.obstacle = _state_msg(None, np.zeros(6), False)
-    m.reference.header.stamp = _time(t_x)
-    m.reference.header.frame_id = FRAME
-    m.reference.dt = float(Ts)
-    m.reference.shape = "aligned"
-    m.reference.points = [ReferencePoint(Point(*p), Vector3(*v), Vector3(*a))
-                          for p, v, a in zip(req.ref_pos, req.ref_vel, req.ref_acc)]
-    m.u_prev = [] if req.u_prev is None else [float(u) for u in req.u_prev]
+    m.x0 = _flat(req.x0)
+    m.compensated = bool(req.compensated)
+    m.reference = _flat(np.hstack([np.asarray(a, dtype=float).reshape(-1, 3)
+                                   for a in (req.ref_pos, req.ref_vel, req.ref_acc)]))
+    m.obstacle_active = bool(req.obstacle_active)
+    m.obstacle = _flat(np.r_[req.obstacle_pos, req.obstacle_vel]) if req.obstacle_active else []
+    m.u_prev = _flat(req.u_prev)
     m.time_budget = float(req.time_budget)
     return m
 
 
 def request_from_msg(m):
-    """SolveMpcRequest -> MpcRequest. An inactive UAV state becomes a NaN x0 (rejected, counted)."""
-    x0 = np.array(_xyz(m.uav.position) + _xyz(m.uav.velocity) + [m.uav.roll, m.uav.pitch], dtype=float)
-    if not m.uav.active:
-        x0[:] = math.nan
-    pts = m.reference.points
-    req = MpcRequest(x0=x0,
-                     ref_pos=np.array([_xyz(p.position) for p in pts], dtype=float).reshape(-1, 3),
-                     ref_vel=np.array([_xyz(p.velocity) for p in pts], dtype=float).reshape(-1, 3),
-                     ref_acc=np.array([_xyz(p.acceleration) for p in pts], dtype=float).reshape(-1, 3),
-                     u_prev=np.array(m.u_prev, dtype=float) if len(m.u_prev) else None,
-                     compensated=m.uav.predictor != "none", seq=int(m.seq), time_budget=float(m.time_budget))
-    if m.obstacle.active:
-        req.obstacle_active = True
-        req.obstacle_pos = np.array(_xyz(m.obstacle.position), dtype=float)
-        req.obstacle_vel = np.array(_xyz(m.obstacle.velocity), dtype=float)
+    """SolveMpcRequest -> MpcRequest. Arrays of the wrong size become NaN (rejected and counted
+    by the optimizer as an invalid state or reference); a malformed obstacle is inactive."""
+    x0 = np.asarray(m.x0, dtype=float) if len(m.x0) == NX else np.full(NX, math.nan)
+    ref = _rows(m.reference, 9)
+    if ref is None:
+        ref = np.full((1, 9), math.nan)
+    req = MpcRequest(x0=x0, ref_pos=ref[:, 0:3], ref_vel=ref[:, 3:6], ref_acc=ref[:, 6:9],
+                     u_prev=np.asarray(m.u_prev, dtype=float) if len(m.u_prev) else None,
+                     compensated=bool(m.compensated), seq=int(m.seq), time_budget=float(m.time_budget))
+    if m.obstacle_active and len(m.obstacle) == 6:
+        ob = np.asarray(m.obstacle, dtype=float)
+        req.obstacle_active, req.obstacle_pos, req.obstacle_vel = True, ob[0:3], ob[3:6]
     return req
+
+
+def response_msg(res):
+    """SolveMpcResponse of the optimizer's MpcResult."""
+    r = SolveMpcResponse()
+    r.solved = bool(res.solved)
+    r.u = _flat(res.u)
+    r.u_plan = _flat(res.u_plan)
+    r.predicted_positions = _flat(res.predicted_positions)
+    r.solver, r.status, r.reason = res.solver, res.status, res.reason
+    r.iterations = int(res.iterations)
+    r.solve_time, r.cpu_time, r.cost = float(res.solve_time), float(res.cpu_time), float(res.cost)
+    r.obstacle_violation, r.min_obstacle_distance = float(res.obstacle_violation), float(res.min_obstacle_distance)
+    return r
+
+
+def result_from_response(r):
+    """SolveMpcResponse -> MpcResult (what MpcCore.finish takes; the counters stay with the
+    optimizer, which publishes them itself)."""
+    u = np.asarray(r.u, dtype=float) if len(r.u) == NU else None
+    return MpcResult(bool(r.solved), u, r.solver, r.status, r.reason, int(r.iterations), float(r.solve_time),
+                     float(r.cpu_time), float(r.cost), float(r.obstacle_violation), float(r.min_obstacle_distance),
+                     _rows(r.predicted_positions, 3), _rows(r.u_plan, NU))
 
 
 def command_msg(u, mode, seq, stamp, duration):
@@ -118,50 +128,20 @@ def command_msg(u, mode, seq, stamp, duration):
     return c
 
 
-def counters_into(msg, counters, prefix=""):
-    for k, v in counters.items():
-        msg.counter_names.append(prefix + k)
-        msg.counter_values.append(int(v))
-
-
-def diagnostics_msg(res, stamp, seq, tau=0.0, reference_offset=0.0):
-    """MpcDiagnostics of an MpcResult (``res`` None: a step without an optimizer answer)."""
+def diagnostics_msg(res, stamp, seq, mode, tau=0.0, reference_offset=0.0, predicted=None):
+    """MpcDiagnostics of one step: the command's ``mode``, the optimizer's MpcResult (None: the
+    step had no answer) and the ``predicted`` positions (K, 3) behind the command sent."""
     d = MpcDiagnostics()
     d.header.stamp = _time(stamp)
     d.header.frame_id = FRAME
-    d.seq = int(seq)
+    d.seq, d.mode = int(seq), int(mode)
     d.tau, d.reference_offset = float(tau), float(reference_offset)
     d.min_obstacle_distance = math.inf
+    d.predicted_positions = _flat(predicted)
     if res is None:
         return d
-    d.solver, d.status, d.success, d.mode = res.solver, res.status, bool(res.success), int(res.mode)
-    d.iterations, d.solve_time = int(res.iterations), float(res.solve_time)
-    d.cost = float(res.cost)
+    d.solver, d.success = res.solver, bool(res.solved)
+    d.status = "%s (%s)" % (res.reason, res.status) if res.reason else res.status
+    d.iterations, d.solve_time, d.cost = int(res.iterations), float(res.solve_time), float(res.cost)
     d.obstacle_violation, d.min_obstacle_distance = float(res.obstacle_violation), float(res.min_obstacle_distance)
-    if res.predicted_positions is not None:
-        d.predicted_positions = [Point(*p) for p in np.asarray(res.predicted_positions, float).reshape(-1, 3)]
     return d
-
-
-def response_msg(res, req_msg, Ts):
-    """SolveMpcResponse of the optimizer's MpcResult for the request ``req_msg``."""
-    r = SolveMpcResponse()
-    r.command = command_msg(res.u, res.mode, req_msg.seq, req_msg.header.stamp, Ts)
-    r.diagnostics = diagnostics_msg(res, req_msg.header.stamp, req_msg.seq, req_msg.uav.tau)
-    if res.reason:
-        r.diagnostics.status = "%s (%s)" % (res.reason, res.status)
-    counters_into(r.diagnostics, res.counters)
-    r.u_plan = [] if res.u_plan is None else [float(v) for v in np.asarray(res.u_plan, float).reshape(-1)]
-    return r
-
-
-def result_from_response(r):
-    """SolveMpcResponse -> MpcResult (what MpcCore.finish takes)."""
-    c, d = r.command, r.diagnostics
-    plan = np.array(r.u_plan, dtype=float).reshape(-1, 3) if len(r.u_plan) % 3 == 0 and len(r.u_plan) else None
-    pos = np.array([_xyz(p) for p in d.predicted_positions], dtype=float).reshape(-1, 3) \
-        if d.predicted_positions else None
-    return MpcResult(np.array([c.thrust, c.roll, c.pitch], dtype=float), int(c.mode), d.solver, d.status,
-                     bool(d.success), int(d.iterations), float(d.solve_time), 0.0, float(d.cost),
-                     float(d.obstacle_violation), float(d.min_obstacle_distance), pos, plan,
-                     counters=collections.OrderedDict(zip(d.counter_names, d.counter_values)))

@@ -36,12 +36,10 @@ slacks as variables (for PANOC, which handles box constraints by projection and 
 by an augmented Lagrangian).
 """
 import math
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from paced5g_control.model import NU, NX, dynamics, rk4_step
-from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
 
 NZ = NX + NU      # augmented state z = [x, u_prev]
 NV = NU + 1       # stage variables besides z: u and the obstacle slack s
@@ -49,116 +47,8 @@ NG_STAGE = 3      # stage constraints: obstacle, roll rate, pitch rate
 FAR_AWAY = 1.0e3  # [m] where an absent obstacle is put (its constraint is switched off as well)
 
 
-
-def _vec(values, n, name):
-    a = np.array(values, dtype=float).reshape(-1)
-    if a.size == 1:
-        a = np.full(n, float(a[0]))
-    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError("%s must be %d finite non-negative numbers, got %r" % (name, n, values))
-    return tuple(float(v) for v in a)
-
-
-@dataclass
-class NmpcConfig:
-    """Horizon, weights and bounds of the NMPC (SI units; angles in rad)."""
-
-    horizon: int = 60                      # N
-    Ts: float = 1.0 / 30.0                 # sample time [s]
-    integrator: str = "rk4"                # "rk4" or "euler" (the paper's)
-    integrator_steps: int = 1              # integrator steps per Ts
-    transcription: str = "multiple_shooting"  # or "single_shooting"
-    Q_x: tuple = (40.0, 40.0, 60.0, 4.0, 4.0, 4.0, 0.0, 0.0)   # on [p, v, phi, theta] error
-    Q_du: tuple = (20.0, 8.0, 8.0)         # on [F N, phi_d rad, theta_d rad] per step
-    Q_u: tuple = (10.0, 1.0, 1.0)          # on u - u^r
-    input_reference: str = "hover"         # "hover" (the paper) or "feedforward"
-    thrust_min: float = 0.05               # F bounds [N]
-    thrust_max: float = 0.557              # 4 x Förster at PWM 60000
-    angle_max: float = math.radians(25.0)  # |phi_d|, |theta_d| [rad]
-    dphi_max: float = 0.1                  # |phi_d,j - phi_d,j-1| [rad per step] (eq. 17)
-    dtheta_max: float = 0.1                # (eq. 18)
-    r_s: float = 0.2                       # safety radius [m]
-    r_d: float = 0.1                       # obstacle (collision sphere) radius [m]
-    slack_l1: float = 2.0e3                # exact penalty on the sphere violation [1/m^2]
-    slack_l2: float = 1.0e3                # its quadratic part [1/m^4]
-    obstacle_gravity: float = 9.81         # the obstacle falls freely [m/s^2]
-
-    TRANSCRIPTIONS = ("multiple_shooting", "single_shooting")
-
-    @classmethod
-    def from_dict(cls, d):
-        """From the ``nmpc`` mapping of config/optimizer.yaml; unknown keys are an error.
-
-        ``thrust_min_pwm`` / ``thrust_max_pwm`` (16-bit motor command) are converted to newtons
-        with paced5g_msgs.crazyflie_cmd, the project's one thrust map.
-        """
-        d = dict(d or {})
-        for key, attr in (("thrust_min_pwm", "thrust_min"), ("thrust_max_pwm", "thrust_max")):
-            if key in d:
-                d[attr] = pwm_to_thrust(float(d.pop(key)))
-        fields = set(cls.__dataclass_fields__)
-        unknown = sorted(set(d) - fields)
-        if unknown:
-            raise ValueError("unknown nmpc parameters: %s" % ", ".join(unknown))
-        cfg = cls(**d)
-        cfg.validate()
-        return cfg
-
-    def validate(self):
-        self.horizon = int(self.horizon)
-        self.integrator_steps = int(self.integrator_steps)
-        if self.horizon < 1 or self.integrator_steps < 1 or not self.Ts > 0:
-            raise ValueError("nmpc: horizon, integrator_steps and Ts must be positive")
-        if self.integrator not in ("rk4", "euler"):
-            raise ValueError("nmpc.integrator must be rk4 or euler, got %r" % (self.integrator,))
-        if self.transcription not in self.TRANSCRIPTIONS:
-            raise ValueError("nmpc.transcription must be one of %s" % (self.TRANSCRIPTIONS,))
-        if self.input_reference not in ("hover", "feedforward"):
-            raise ValueError("nmpc.input_reference must be hover or feedforward")
-        self.Q_x = _vec(self.Q_x, NX, "Q_x")
-        self.Q_du = _vec(self.Q_du, NU, "Q_du")
-        self.Q_u = _vec(self.Q_u, NU, "Q_u")
-        scalars = ("Ts", "thrust_min", "thrust_max", "angle_max", "dphi_max", "dtheta_max", "r_s", "r_d",
-                   "slack_l1", "slack_l2", "obstacle_gravity")
-        for k in scalars:
-            v = float(getattr(self, k))
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError("nmpc.%s must be finite and >= 0, got %r" % (k, v))
-            setattr(self, k, v)
-        if not self.thrust_min < self.thrust_max:
-            raise ValueError("nmpc: thrust_min must be below thrust_max")
-        if self.slack_l1 <= 0 and self.slack_l2 <= 0:
-            raise ValueError("nmpc: the obstacle slack needs a positive weight")
-
-    def to_dict(self):
-        return asdict(self)
-
-    @property
-    def u_min(self):
-        return np.array([self.thrust_min, -self.angle_max, -self.angle_max])
-
-    @property
-    def u_max(self):
-        return np.array([self.thrust_max, self.angle_max, self.angle_max])
-
-    @property
-    def du_max(self):
-        """Per-step bound on [F, phi_d, theta_d]: thrust is not rate-bounded in the paper."""
-        return np.array([np.inf, self.dphi_max, self.dtheta_max])
-
-
 # --------------------------------------------------------------------------------------------
-# numeric helpers shared by the solver wrapper, the MPC node and the tests
-
-
-def clip_command(u, u_prev, cfg):
-    """Project u into the input bounds and the rate bounds around u_prev (both always finite)."""
-    u = np.minimum(np.maximum(np.asarray(u, dtype=float), cfg.u_min), cfg.u_max)
-    if u_prev is not None:
-        du = cfg.du_max
-        u = np.minimum(np.maximum(u, u_prev - du), u_prev + du)
-        u = np.minimum(np.maximum(u, cfg.u_min), cfg.u_max)
-    return u
+# numeric helpers shared by the solver wrapper and the tests (the command clip is contract's)
 
 
 def obstacle_path(p_o, v_o, cfg):
@@ -212,7 +102,7 @@ class NmpcProblem:
     def __init__(self, cfg, model):
         import casadi as ca
 
-        cfg.validate()
+        cfg.check()
         self.cfg, self.model = cfg, model
         self.N = N = cfg.horizon
         self.np_ = NX + NU + (N + 1) * NX + N * NU + (N + 1) * 3 + 1

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import NmpcConfig, NmpcProblem
+from paced5g_control.nmpc import NmpcProblem
+from paced5g_control.params import NmpcConfig
 from paced5g_control.solver_cache import SolverCache
 
 

@@ -6,11 +6,15 @@ frame (ENU, metres). The trajectory generator samples it over the MPC horizon.
 Shapes (``make_shape``): ``circle`` (the paper's), ``fast_circle`` (1 m at 0.5 m/s, the
 demanding case), ``hover``, ``figure_eight``, ``waypoints`` (a list in the config or a CSV
 file). ``hold`` > 0 holds the shape's first point for that many seconds first (take-off).
+The settings are a paced5g_control.params.TrajectoryConfig; the sample time and the number of
+points come from the NMPC (``nmpc.Ts``, ``nmpc.horizon``), see nodes/trajectory_generator.
 """
 import csv
 import math
 
 import numpy as np
+
+from paced5g_control.params import TrajectoryConfig, typed
 
 
 class Circle:
@@ -132,31 +136,20 @@ def load_waypoints_csv(path):
     return rows
 
 
-def make_shape(cfg):
-    """Build a shape from a config dict ``{"shape": name, ...}`` (see config/trajectory.yaml)."""
-    name = cfg.get("shape", "circle")
-    z = float(cfg.get("z", 0.8))
-    center = tuple(cfg.get("center", (0.0, 0.0)))
-    radius = float(cfg.get("radius", 1.0))
-    if name == "circle":
-        shape = Circle(radius, 30.0 / 600.0, center, z)
-    elif name == "fast_circle":
-        shape = Circle(radius, float(cfg.get("speed", 0.5)) / radius, center, z)
-    elif name == "figure_eight":
-        shape = FigureEight(radius, float(cfg.get("speed", 0.5)) / radius, center, z)
-    elif name == "hover":
-        shape = Hover(cfg.get("position", (center[0], center[1] + radius, z)))
-    elif name == "waypoints":
-        pts = cfg.get("waypoints") or []
-        if cfg.get("file"):
-            pts = load_waypoints_csv(cfg["file"])
-        shape = Waypoints(pts, bool(cfg.get("loop", False)))
-    else:
-        raise ValueError("unknown trajectory shape %r" % (name,))
-    hold = float(cfg.get("hold", 0.0))
-    if not (math.isfinite(hold) and hold >= 0.0):
-        raise ValueError("hold must be a finite number of seconds >= 0, got %r" % (hold,))
-    return Hold(shape, hold) if hold > 0.0 else shape
+def make_shape(cfg=None):
+    """The shape a TrajectoryConfig (config/trajectory.yaml, or its mapping) describes."""
+    c = typed(TrajectoryConfig, cfg)
+    if c.shape == "circle":
+        shape = Circle(c.radius, 30.0 / 600.0, c.center, c.z)
+    elif c.shape == "fast_circle":
+        shape = Circle(c.radius, c.speed / c.radius, c.center, c.z)
+    elif c.shape == "figure_eight":
+        shape = FigureEight(c.radius, c.speed / c.radius, c.center, c.z)
+    elif c.shape == "hover":
+        shape = Hover(c.position)
+    else:  # waypoints (TrajectoryConfig.check knows no other shape)
+        shape = Waypoints(load_waypoints_csv(c.file) if c.file else c.waypoints, c.loop)
+    return Hold(shape, c.hold) if c.hold > 0.0 else shape
 
 
 def sample_horizon(shape, t0, dt, n):

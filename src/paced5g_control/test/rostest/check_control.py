@@ -5,7 +5,8 @@ Commands finite, inside the input bounds and the roll/pitch rate bounds, seq +1 
 duration Ts; every stamp taken before its solve (stamp + solve time <= arrival); the drone
 follows the reference (ground truth against points[0] of each reference, due at its stamp);
 the odometry gap shows up as a stale state and fallback commands, the inactive obstacle as
-"obstacle_absent". (The 30 +- 2 Hz rate is rostest's hztest, next to this node in control.test.)
+"obstacle_absent" (the mpc's counters, read from its 1 Hz status on ``diagnostics``). (The
+30 +- 2 Hz rate is rostest's hztest, next to this node in control.test.)
 """
 import bisect
 import math
@@ -15,8 +16,11 @@ import unittest
 import numpy as np
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray
 
-from paced5g_control.nmpc import NmpcConfig
+from paced5g_control.params import NmpcConfig
+from paced5g_control.ros_diagnostics import TOPIC as DIAGNOSTICS
+from paced5g_control.ros_diagnostics import status_values
 from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon, SimGroundTruth
 
 RUN = 14.0          # seconds of flight after the first command
@@ -28,8 +32,9 @@ class ControlTest(unittest.TestCase):
         self.nmpc = NmpcConfig.from_dict(rospy.get_param("nmpc"))
         self.gap_at = float(rospy.get_param("~gap_at"))
         self.cond = threading.Condition()
-        self.cmds, self.diags, self.refs, self.truth = [], [], [], []
+        self.cmds, self.diags, self.refs, self.truth, self.status = [], [], [], [], []
         rospy.Subscriber("cmd_stamped", ControlStamped, self.on_cmd, queue_size=100, tcp_nodelay=True)
+        rospy.Subscriber(DIAGNOSTICS, DiagnosticArray, self.on_status, queue_size=10)
         for topic, cls, store in (("mpc/diagnostics", MpcDiagnostics, self.diags),
                                   ("reference", ReferenceHorizon, self.refs),
                                   ("sim/ground_truth", SimGroundTruth, self.truth)):
@@ -41,6 +46,10 @@ class ControlTest(unittest.TestCase):
             self.cmds.append((arrival, msg))
             self.cond.notify_all()
 
+    def on_status(self, msg):
+        with self.cond:
+            self.status.extend(status_values(s) for s in msg.status if s.name == "mpc")
+
     def _store(self, msg, store):
         with self.cond:
             store.append(msg)
@@ -51,6 +60,7 @@ class ControlTest(unittest.TestCase):
             ok = self.cond.wait_for(lambda: self.cmds and self.cmds[-1][0] - self.cmds[0][0] >= RUN, timeout=TIMEOUT)
             self.assertTrue(ok, "no %.0f s of commands (got %d)" % (RUN, len(self.cmds)))
             cmds, diags, refs, truth = list(self.cmds), list(self.diags), list(self.refs), list(self.truth)
+            status = list(self.status)
         c = self.nmpc
         u = np.array([[m.thrust, m.roll, m.pitch] for _, m in cmds])
         self.assertTrue(np.all(np.isfinite(u)))
@@ -94,11 +104,14 @@ class ControlTest(unittest.TestCase):
         self.assertLess(rms, 0.05, "tracking RMS %.3f m" % rms)
 
         # the gap in the odometry: stale state -> fallback, still sending; obstacle absent counted
-        last = dict(zip(diags[-1].counter_names, diags[-1].counter_values))
+        # (the last 1 Hz status: at most a second old, the gap lies well before the end)
+        self.assertTrue(status, "no mpc status on %s" % DIAGNOSTICS)
+        last = status[-1]
         self.assertGreater(last["state_stale"], 0)
         self.assertGreater(last["mode_shifted"] + last["mode_hover"], 0)
-        self.assertGreater(last["obstacle_absent"], 0.8 * diags[-1].seq)
-        self.assertEqual(last["sent"], diags[-1].seq)
+        self.assertGreater(last["obstacle_absent"], 0.8 * last["seq"])
+        self.assertEqual(last["sent"], last["seq"])
+        self.assertGreater(last["seq"], 0.8 * len(cmds))
         rospy.loginfo("check_control: %d commands, tracking RMS %.4f m, solve p50 %.2f ms, counters %s", len(cmds),
                       rms, 1e3 * np.median([d.solve_time for d in solved]), {k: v for k, v in last.items() if v})
 

@@ -15,7 +15,9 @@ import numpy as np
 import rospy
 from nav_msgs.msg import Odometry
 
-from paced5g_control.model import ModelParams, integrate
+from paced5g_control.model import integrate
+from paced5g_control.params import ModelParams, TrajectoryConfig
+from paced5g_control.trajectory import make_shape
 from paced5g_msgs.msg import ControlStamped, SimGroundTruth
 from paced5g_msgs.rotations import euler_zyx_to_quaternion
 
@@ -101,9 +103,7 @@ class Drone:
 def main():
     rospy.init_node("scripted_drone")
     model = ModelParams.from_dict(rospy.get_param("uav_model"))
-    traj = rospy.get_param("trajectory_generator")
-    center = traj.get("center", [0.0, 0.0])
-    start = [center[0], center[1] + float(traj.get("radius", 1.0)), float(traj["z"])]
+    start = make_shape(TrajectoryConfig.from_dict(rospy.get_param("trajectory_generator")))(0.0)[0]
     drone = Drone(model, start, float(rospy.get_param("~delay_up")), float(rospy.get_param("~delay_down")),
                   float(rospy.get_param("~gap_at")), float(rospy.get_param("~gap")))
     try:

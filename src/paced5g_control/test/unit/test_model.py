@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from paced5g_control.model import ModelParams, dynamics, integrate
+from paced5g_control.model import dynamics, integrate
+from paced5g_control.params import ModelParams
 
 
 def test_hover_is_an_equilibrium():
@@ -56,3 +57,5 @@ def test_from_dict_validates():
         ModelParams.from_dict({"mass": -1})
     with pytest.raises(ValueError):
         ModelParams.from_dict({"drag": [0.1]})
+    with pytest.raises(ValueError, match="unknown parameter"):
+        ModelParams.from_dict({"mas": 0.03})   # a typo is an error, not a silent nominal mass

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from paced5g_control.model import ModelParams
-from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, StateInput, sample_reference
-from paced5g_control.nmpc import NmpcConfig
-from paced5g_control.solver_guard import MODE_HOVER, MODE_OPTIMAL, MODE_SHIFTED, MpcResult
+from paced5g_control.contract import MpcResult
+from paced5g_control.mpc_core import MpcCore, ReferenceInput, StateInput, sample_reference
+from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig
 from paced5g_control.trajectory import make_shape, sample_horizon
+from paced5g_msgs.modes import MODE_HOVER, MODE_OPTIMAL, MODE_SHIFTED, MODE_UNCOMPENSATED
 
 MODEL = ModelParams()
 NMPC = NmpcConfig(horizon=20)
@@ -31,7 +31,7 @@ def core(**kw):
 
 
 def optimal(u, n=NMPC.horizon):
-    return MpcResult(np.asarray(u, float), MODE_OPTIMAL, "test", "ok", True,
+    return MpcResult(True, np.asarray(u, float), "test", "ok",
                      u_plan=np.tile(u, (n, 1)) + np.linspace(0, 0.01, n)[:, None], predicted_positions=np.zeros((n + 1, 3)))
 
 
@@ -137,6 +137,33 @@ def test_optimizer_answer_is_clipped_and_a_non_finite_one_replaced():
     assert mode == MODE_SHIFTED and np.all(np.isfinite(u)) and c.counters["optimizer_failure"] == 1
 
 
+def test_an_unsolved_answer_takes_the_one_fallback_like_a_missing_one():
+    c = core()
+    c.on_reference(reference(1.0))
+    c.on_state(state(1.0))
+    c.prepare(1.0)
+    assert c.finish(MpcResult(False, reason="solver_failure"))[0] is None     # not started: nothing sent
+    first = optimal(MODEL.hover_input() + [0.02, 0.05, -0.05])
+    c.finish(first)
+    for k in (1, 2):
+        u, mode, _ = c.finish(MpcResult(False, reason="solver_failure") if k == 1 else None, "optimizer_timeout")
+        assert mode == MODE_SHIFTED
+        np.testing.assert_allclose(u, first.u_plan[k])
+        assert len(c.predicted) == NMPC.horizon + 1 - k
+    assert c.counters["optimizer_unsolved"] == 1 and c.counters["optimizer_timeout"] == 2
+    assert c.counters["mode_shifted"] == 2
+
+
+def test_a_solved_answer_on_a_raw_state_is_marked_uncompensated():
+    c = core()
+    c.on_reference(reference(1.0))
+    c.on_state(state(1.0, tau=0.0, predictor="none"))
+    req, _ = c.prepare(1.0)
+    assert not req.compensated
+    _, mode, _ = c.finish(optimal(MODEL.hover_input()))
+    assert mode == MODE_UNCOMPENSATED and c.counters["mode_uncompensated"] == 1
+
+
 @pytest.mark.parametrize("bad,counter", [
     (dict(x=np.full(8, np.nan)), "state_invalid"),
     (dict(tau=-0.1), "state_invalid"),
@@ -181,11 +208,11 @@ def test_obstacle_inactive_stale_or_valid():
 
 
 def test_deadline_accounting():
-    c = core(rate=30.0)
+    c = core()                                               # the period is nmpc.Ts = 1/30 s
     assert not c.end_step(0.0, 0.02)
     assert c.end_step(0.0, 0.04) and c.counters["deadline_missed"] == 1
 
 
 def test_config_rejects_unknown_keys():
-    with pytest.raises(ValueError, match="unknown mpc parameters: ratee"):
+    with pytest.raises(ValueError, match=r"mpc: unknown parameter\(s\) ratee"):
         MpcConfig.from_dict({"ratee": 30})

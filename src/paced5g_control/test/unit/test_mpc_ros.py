@@ -9,14 +9,24 @@ pytest.importorskip("paced5g_msgs.srv")
 pytest.importorskip("casadi")
 
 from paced5g_control import mpc_ros  # noqa: E402
-from paced5g_control.model import ModelParams  # noqa: E402
-from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, StateInput  # noqa: E402
-from paced5g_control.nmpc import NmpcConfig  # noqa: E402
+from paced5g_control.mpc_core import MpcCore, ReferenceInput, StateInput  # noqa: E402
+from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig  # noqa: E402
 from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
 
 NMPC = NmpcConfig(horizon=10)
 MODEL = ModelParams()
+
+
+def _wire(msg):
+    """Serialise and parse like a TCPROS round trip."""
+    import io
+
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    back = type(msg)()
+    back.deserialize(buf.getvalue())
+    return back
 
 
 def test_request_and_response_survive_the_wire():
@@ -29,45 +39,65 @@ def test_request_and_response_survive_the_wire():
     ob = StateInput(np.array([1.0, 0.5, 0.9, -2.0, 0.1, 1.0]), 0.09, 99.98, 100.01, 100.012, True, "ballistic")
     core.on_obstacle(ob)
     req, info = core.prepare(100.02)
-    msg = mpc_ros.request_to_msg(req, 100.02, st, ob, core.state_time(st), NMPC.Ts)
-    # serialise and parse like a TCPROS round trip
-    import io
-
-    buf = io.BytesIO()
-    msg.serialize(buf)
-    back = type(msg)()
-    back.deserialize(buf.getvalue())
+    msg = mpc_ros.request_to_msg(req, 100.02)
+    assert len(msg.reference) == 9 * (NMPC.horizon + 1) and len(msg.x0) == 8 and len(msg.obstacle) == 6
+    back = _wire(msg)
     r2 = mpc_ros.request_from_msg(back)
     np.testing.assert_allclose(r2.x0, req.x0)
     np.testing.assert_allclose(r2.ref_pos, req.ref_pos)
+    np.testing.assert_allclose(r2.ref_vel, req.ref_vel)
     np.testing.assert_allclose(r2.ref_acc, req.ref_acc)
+    np.testing.assert_allclose(r2.obstacle_pos, req.obstacle_pos)
     np.testing.assert_allclose(r2.obstacle_vel, req.obstacle_vel)
+    np.testing.assert_allclose(r2.u_prev if r2.u_prev is not None else [], req.u_prev if req.u_prev is not None else [])
     assert r2.obstacle_active and r2.compensated and r2.seq == req.seq
-    assert back.reference.header.stamp.to_sec() == pytest.approx(core.state_time(st), abs=1e-6)
+    assert r2.time_budget == pytest.approx(req.time_budget)
     assert back.header.stamp.to_sec() == pytest.approx(100.02, abs=1e-6)
 
-    res = NmpcOptimizer(NMPC, MODEL).solve(r2)
-    resp = mpc_ros.response_msg(res, back, NMPC.Ts)
-    assert resp.command.header.stamp == back.header.stamp and resp.command.seq == back.seq
-    assert resp.command.duration == pytest.approx(NMPC.Ts)
-    got = mpc_ros.result_from_response(resp)
+    opt = NmpcOptimizer(NMPC, MODEL)
+    res = opt.solve(r2)
+    got = mpc_ros.result_from_response(_wire(mpc_ros.response_msg(res)))
+    assert got.solved and res.solved
     np.testing.assert_allclose(got.u, res.u)
     np.testing.assert_allclose(got.u_plan, res.u_plan)
-    assert got.mode == res.mode and got.counters["requests"] == 1
-    assert len(resp.diagnostics.predicted_positions) == NMPC.horizon + 1
+    np.testing.assert_allclose(got.predicted_positions, res.predicted_positions)
+    assert got.predicted_positions.shape == (NMPC.horizon + 1, 3)
+    assert (got.solver, got.status, got.iterations) == (res.solver, res.status, res.iterations)
+    assert got.solve_time == res.solve_time and got.min_obstacle_distance == res.min_obstacle_distance
+    u, mode, seq = core.finish(got)
+    d = _wire(mpc_ros.diagnostics_msg(got, 100.02, seq, mode, info["tau"], info["reference_offset"], core.predicted))
+    assert d.success and d.mode == mode and d.seq == seq == req.seq
+    assert len(d.predicted_positions) == 3 * (NMPC.horizon + 1)
+    assert d.header.stamp.to_sec() == pytest.approx(100.02, abs=1e-6)
 
 
-def test_inactive_uav_state_is_rejected_by_the_optimizer():
+def test_an_unsolved_answer_survives_the_wire():
+    from paced5g_control.contract import MpcResult
+
+    res = MpcResult(False, solver="rti_hpipm", status="injected", reason="solver_failure", solve_time=0.002)
+    got = mpc_ros.result_from_response(_wire(mpc_ros.response_msg(res)))
+    assert not got.solved and got.u is None and got.u_plan is None and got.predicted_positions is None
+    assert got.reason == "solver_failure" and got.solve_time == 0.002 and math.isinf(got.min_obstacle_distance)
+
+
+def test_malformed_request_arrays_are_rejected_by_the_optimizer():
     from paced5g_msgs.srv import SolveMpcRequest
 
-    m = SolveMpcRequest()
-    m.uav.active = False
+    m = SolveMpcRequest()                    # empty x0 and reference
     req = mpc_ros.request_from_msg(m)
     assert np.all(np.isnan(req.x0)) and not req.obstacle_active
     res = NmpcOptimizer(NMPC, MODEL).solve(req)
-    assert res.reason == "invalid_state" and np.all(np.isfinite(res.u))
+    assert not res.solved and res.reason == "invalid_state"
+    m.x0 = [0.0] * 8
+    m.reference = [0.0] * (9 * NMPC.horizon + 4)       # not whole rows
+    m.obstacle_active, m.obstacle = True, [1.0, 2.0]   # too short: no obstacle
+    req = mpc_ros.request_from_msg(m)
+    assert not req.obstacle_active
+    res = NmpcOptimizer(NMPC, MODEL).solve(req)
+    assert not res.solved and res.reason == "invalid_reference"
 
 
 def test_diagnostics_without_an_answer():
-    d = mpc_ros.diagnostics_msg(None, 5.0, 3, tau=0.1, reference_offset=0.02)
-    assert d.seq == 3 and d.tau == 0.1 and math.isinf(d.min_obstacle_distance)
+    d = mpc_ros.diagnostics_msg(None, 5.0, 3, 1, tau=0.1, reference_offset=0.02)
+    assert d.seq == 3 and d.mode == 1 and d.tau == 0.1 and math.isinf(d.min_obstacle_distance)
+    assert not d.success and len(d.predicted_positions) == 0

@@ -6,13 +6,15 @@ import pytest
 
 ca = pytest.importorskip("casadi")
 
-from paced5g_control.model import ModelParams, dynamics, integrate  # noqa: E402
-from paced5g_control.nmpc import NmpcConfig, NmpcProblem, obstacle_path, reference_states  # noqa: E402
-from paced5g_control.solver_guard import MODE_OPTIMAL, MpcRequest, NmpcOptimizer  # noqa: E402
+from paced5g_control.contract import MpcRequest  # noqa: E402
+from paced5g_control.model import dynamics, integrate  # noqa: E402
+from paced5g_control.nmpc import NmpcProblem, obstacle_path, reference_states  # noqa: E402
+from paced5g_control.params import ModelParams, NmpcConfig  # noqa: E402
+from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
 
 MODEL = ModelParams()
-TOL = 1e-5   # = solver_guard.BOUND_TOL
+TOL = 1e-5   # = contract.BOUND_TOL
 
 
 def hover_request(cfg, p=(0.0, 1.0, 0.8), x0=None, **kw):
@@ -35,7 +37,7 @@ def test_config_uses_the_crazyflie_thrust_map_and_rejects_unknown_keys():
     cfg = NmpcConfig.from_dict({"thrust_max_pwm": 60000, "thrust_min_pwm": 10000})
     assert cfg.thrust_max == pytest.approx(cc.pwm_to_thrust(60000)) == pytest.approx(0.5568, abs=1e-3)
     assert cfg.thrust_min == pytest.approx(cc.pwm_to_thrust(10000))
-    with pytest.raises(ValueError, match="unknown nmpc parameters: Q_z"):
+    with pytest.raises(ValueError, match=r"nmpc: unknown parameter\(s\) Q_z"):
         NmpcConfig.from_dict({"Q_z": 1})
     with pytest.raises(ValueError, match="Q_x"):
         NmpcConfig.from_dict({"Q_x": [1, 2, 3]})
@@ -96,7 +98,7 @@ def test_holds_hover_at_equilibrium(solver):
     req = hover_request(cfg)
     for _ in range(3):
         res = opt.solve(req)
-        assert res.mode == MODE_OPTIMAL and res.success
+        assert res.solved
         np.testing.assert_allclose(res.u, MODEL.hover_input(), atol=1e-5)
         np.testing.assert_allclose(res.predicted_positions, np.tile(req.ref_pos[0], (cfg.horizon + 1, 1)), atol=1e-5)
 
@@ -111,7 +113,7 @@ def test_every_stage_respects_input_and_rate_bounds(solver):
     req = hover_request(cfg, p=(3.0, -3.0, 3.0), x0=x0)
     req.u_prev = u_prev
     res = opt.solve(req)
-    assert res.mode == MODE_OPTIMAL
+    assert res.solved
     check_bounds(res.u_plan, u_prev, cfg)
     # the bounds are active: the plan really pushes against them
     assert res.u_plan[:, 0].max() == pytest.approx(cfg.thrust_max, abs=1e-4)
@@ -131,7 +133,7 @@ def test_predicted_path_stays_outside_the_sphere_when_the_obstacle_sits_on_the_r
     req = hover_request(cfg, p=target, x0=x0, obstacle_active=True, obstacle_pos=target, obstacle_vel=np.zeros(3))
     for _ in range(8):      # the RTI converges over a few steps on a fixed problem
         res = opt.solve(req)
-        assert res.mode == MODE_OPTIMAL
+        assert res.solved
         req.u_prev = res.u
     d = np.linalg.norm(res.predicted_positions[1:] - target, axis=1)
     assert d.min() >= cfg.r_s + cfg.r_d - 2e-3, d.min()
@@ -163,7 +165,7 @@ def test_sudden_obstacle_inside_the_sphere_is_not_infeasible(solver):
     p = np.array([0.0, 1.0, 0.8])
     req = hover_request(cfg, p=p, obstacle_active=True, obstacle_pos=p + [0.05, 0, 0], obstacle_vel=np.zeros(3))
     res = opt.solve(req)
-    assert res.mode == MODE_OPTIMAL and res.success, res.status
+    assert res.solved, res.status
     assert np.all(np.isfinite(res.u))
     check_bounds(res.u_plan, req.u_prev, cfg)
     # the violation is reported, and the plan gets out of the sphere
@@ -180,7 +182,7 @@ def test_panoc_solves_the_same_problem():
     req = hover_request(cfg, x0=x0)
     res = opt.solve(req)
     ref = NmpcOptimizer(cfg, MODEL, "ipopt").solve(req)
-    assert res.mode == MODE_OPTIMAL and res.success, res.status
+    assert res.solved, res.status
     check_bounds(res.u_plan, req.u_prev, cfg)
     np.testing.assert_allclose(res.u, ref.u, atol=2e-3)
     assert res.cost == pytest.approx(ref.cost, rel=2e-2)

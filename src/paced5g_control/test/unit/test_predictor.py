@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from paced5g_control.model import ModelParams, integrate
+from paced5g_control.model import integrate
+from paced5g_control.params import ModelParams
 from paced5g_control.predictor import (
     NoPredictor,
     PaperPredictor,

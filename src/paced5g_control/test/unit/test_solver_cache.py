@@ -7,8 +7,7 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from paced5g_control.model import ModelParams  # noqa: E402
-from paced5g_control.nmpc import NmpcConfig  # noqa: E402
+from paced5g_control.params import ModelParams, NmpcConfig  # noqa: E402
 from paced5g_control.solver_cache import SolverCache, default_cache_dir  # noqa: E402
 from paced5g_control.solvers import make_solver  # noqa: E402
 
@@ -89,8 +88,7 @@ def test_defaults_spelt_out_give_the_same_key():
 @needs_gcc
 def test_build_entry_point_fills_the_cache_the_optimizer_then_hits(tmp_path, capsys):
     yaml = pytest.importorskip("yaml")
-    from paced5g_control.solver_cache import main
-    from paced5g_control.solver_guard import optimizer_from_params
+    from paced5g_control.solver_build import main, optimizer_from_params
 
     params = {"uav_model": {"mass": 0.027}, "nmpc": {"horizon": 3},
               "optimizer": {"solver": "rti_hpipm", "solvers": {"rti_hpipm": {"codegen": True, "iterations": 1}}}}

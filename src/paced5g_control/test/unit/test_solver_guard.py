@@ -1,20 +1,16 @@
-"""The optimizer's fallback chain: injected solver failures never give a bad command."""
+"""The optimizer's checks: injected solver failures are answered unsolved, never with a bad
+command, and the MPC core's one fallback turns them into the shifted plan, then hover."""
 import numpy as np
 import pytest
 
 pytest.importorskip("casadi")
 
-from paced5g_control.model import ModelParams  # noqa: E402
-from paced5g_control.nmpc import NmpcConfig  # noqa: E402
-from paced5g_control.solver_guard import (  # noqa: E402
-    MODE_HOVER,
-    MODE_OPTIMAL,
-    MODE_SHIFTED,
-    MODE_UNCOMPENSATED,
-    MpcRequest,
-    NmpcOptimizer,
-)
+from paced5g_control.contract import MpcRequest  # noqa: E402
+from paced5g_control.mpc_core import MpcCore, ReferenceInput, StateInput  # noqa: E402
+from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig  # noqa: E402
+from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
 from paced5g_control.solvers import SolveOutput  # noqa: E402
+from paced5g_msgs.modes import MODE_HOVER, MODE_OPTIMAL, MODE_SHIFTED, MODE_UNCOMPENSATED  # noqa: E402
 
 MODEL = ModelParams()
 CFG = NmpcConfig(horizon=10)
@@ -55,40 +51,66 @@ class Broken:
         return SolveOutput(X, U, out.S, "injected_" + self.how, success, 1, 0.0, 0.0)
 
 
+class Pod:
+    """The MPC core in front of the optimizer, as the mpc node has it (hover reference at p)."""
+
+    def __init__(self, opt, p=(0.0, 1.0, 0.8)):
+        self.opt, self.p = opt, np.asarray(p, float)
+        self.core = MpcCore(MpcConfig(), CFG, MODEL)
+        self.t = 0.0
+        self.core.on_reference(ReferenceInput(0.0, CFG.Ts, *(np.zeros((200, 3)) for _ in range(3))))
+        self.core.reference.positions[:] = self.p
+
+    def step(self, predictor="rollout"):
+        self.t += CFG.Ts
+        x = np.r_[self.p + [0.3, 0.0, 0.0], 0.5, 0.0, 0.0, 0.0, 0.0]
+        self.core.on_state(StateInput(x, 0.05, self.t - 0.02, self.t, self.t, True, predictor))
+        req, _ = self.core.prepare(self.t)
+        res = self.opt.solve(req)
+        return res, self.core.finish(res)
+
+
 @pytest.mark.parametrize("how", ["raise", "fail", "nan", "inf_state", "out_of_bounds"])
-def test_failure_falls_back_to_the_shifted_plan_then_hover(how):
+def test_failure_is_unsolved_and_the_core_falls_back_to_the_shifted_plan_then_hover(how):
     opt = NmpcOptimizer(CFG, MODEL)
-    good = opt.solve(request())
-    assert good.mode == MODE_OPTIMAL
+    pod = Pod(opt)
+    good, (u, mode, _) = pod.step()
+    assert good.solved and mode == MODE_OPTIMAL
     plan = good.u_plan.copy()
     opt.backend.solve = Broken(opt.backend, how)
-    u_prev = good.u
+    u_prev = u
     for k in range(1, CFG.horizon):
-        res = opt.solve(request(u_prev=u_prev))
-        assert res.mode == MODE_SHIFTED and not res.success and res.reason
-        safe(res.u, u_prev)
-        np.testing.assert_allclose(res.u, plan[k], atol=1e-12)   # that plan is feasible: nothing clipped
-        u_prev = res.u
+        res, (u, mode, _) = pod.step()
+        assert not res.solved and res.reason and res.u is None and res.u_plan is None
+        assert mode == MODE_SHIFTED
+        safe(u, u_prev)
+        np.testing.assert_allclose(u, plan[k], atol=1e-12)   # that plan is feasible: nothing clipped
+        u_prev = u
     for _ in range(3):                   # the plan is used up: hover, reached within the rate bounds
-        res = opt.solve(request(u_prev=u_prev))
-        assert res.mode == MODE_HOVER
-        safe(res.u, u_prev)
-        u_prev = res.u
-    np.testing.assert_allclose(res.u, MODEL.hover_input(), atol=1e-12)
+        res, (u, mode, _) = pod.step()
+        assert not res.solved and mode == MODE_HOVER
+        safe(u, u_prev)
+        u_prev = u
+    np.testing.assert_allclose(u, MODEL.hover_input(), atol=1e-12)
     counter = {"raise": "solver_exception", "fail": "solver_failure", "nan": "solver_non_finite",
                "inf_state": "solver_non_finite", "out_of_bounds": "solver_out_of_bounds"}[how]
-    assert opt.counters[counter] == CFG.horizon + 2
-    assert opt.counters["fallback_shifted"] == CFG.horizon - 1 and opt.counters["fallback_hover"] == 3
+    assert opt.counters[counter] == CFG.horizon + 2 and opt.counters["unsolved"] == CFG.horizon + 2
+    assert pod.core.counters["mode_shifted"] == CFG.horizon - 1 and pod.core.counters["mode_hover"] == 3
+    assert pod.core.counters["optimizer_unsolved"] == CFG.horizon + 2
 
 
 def test_failure_without_any_plan_is_hover_within_the_rate_bounds():
     opt = NmpcOptimizer(CFG, MODEL)
+    pod = Pod(opt)
+    pod.step()
     opt.backend.solve = Broken(opt.backend, "raise")
+    pod.core.plan.U = None                       # no plan left
     u_prev = np.array([0.4, 0.3, -0.3])
-    res = opt.solve(request(u_prev=u_prev))
-    assert res.mode == MODE_HOVER
-    np.testing.assert_allclose(res.u, [MODEL.hover_thrust, 0.2, -0.2])
-    assert res.u_plan is None and res.predicted_positions is None
+    pod.core.u_prev = u_prev
+    res, (u, mode, _) = pod.step()
+    assert not res.solved and mode == MODE_HOVER
+    np.testing.assert_allclose(u, [MODEL.hover_thrust, 0.2, -0.2])
+    assert res.u_plan is None and res.predicted_positions is None and pod.core.predicted is None
 
 
 @pytest.mark.parametrize("field,value,counter", [
@@ -96,21 +118,20 @@ def test_failure_without_any_plan_is_hover_within_the_rate_bounds():
     ("ref_pos", np.zeros((3, 3)), "invalid_reference"),
     ("ref_vel", np.full((11, 3), np.inf), "invalid_reference"),
 ])
-def test_invalid_request_is_a_counted_fallback(field, value, counter):
+def test_invalid_request_is_a_counted_unsolved_answer(field, value, counter):
     opt = NmpcOptimizer(CFG, MODEL)
     opt.solve(request())
     req = request()
     setattr(req, field, value)
     res = opt.solve(req)
-    assert res.mode == MODE_SHIFTED and res.reason == counter
-    assert opt.counters[counter] == 1
-    safe(res.u, MODEL.hover_input())
+    assert not res.solved and res.reason == counter and res.u is None
+    assert opt.counters[counter] == 1 and opt.counters["unsolved"] == 1
 
 
 def test_invalid_obstacle_is_ignored_and_counted():
     opt = NmpcOptimizer(CFG, MODEL)
     res = opt.solve(request(obstacle_active=True, obstacle_pos=np.array([np.nan, 0, 0]), obstacle_vel=np.zeros(3)))
-    assert res.mode == MODE_OPTIMAL and opt.counters["invalid_obstacle"] == 1
+    assert res.solved and opt.counters["invalid_obstacle"] == 1
 
 
 def test_non_finite_or_out_of_range_u_prev_is_replaced():
@@ -123,7 +144,9 @@ def test_non_finite_or_out_of_range_u_prev_is_replaced():
 
 def test_uncompensated_state_is_marked():
     opt = NmpcOptimizer(CFG, MODEL)
-    assert opt.solve(request(compensated=False)).mode == MODE_UNCOMPENSATED
+    pod = Pod(opt)
+    res, (_, mode, _) = pod.step(predictor="none")
+    assert res.solved and mode == MODE_UNCOMPENSATED and opt.counters["uncompensated"] == 1
 
 
 def test_modes_match_the_message_definition():

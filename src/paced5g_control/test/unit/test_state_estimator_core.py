@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from paced5g_control.estimation_core import StateEstimatorCore
-from paced5g_control.model import ModelParams, integrate
+from paced5g_control.model import integrate
 from paced5g_control.odometry import OdometrySample
+from paced5g_control.params import ModelParams
 
 P = ModelParams()
 TS = 1.0 / 30
@@ -163,3 +164,14 @@ def test_bad_settings_raise():
         StateEstimatorCore(P, {"obstacle_model": "kepler"})
     with pytest.raises(ValueError):
         StateEstimatorCore(P, {"predictor": "magic"})
+    with pytest.raises(ValueError):
+        StateEstimatorCore(P, {"delay": {"methd": "ewma"}})   # the nested set rejects typos too
+
+
+def test_core_takes_the_typed_set_as_shipped():
+    from paced5g_control.params import EstimatorConfig, shipped
+
+    cfg = shipped().state_estimator
+    core = StateEstimatorCore(P, cfg)
+    assert core.cfg is cfg and core.predictor.name == cfg.predictor and core.delay.method == cfg.delay.method
+    assert StateEstimatorCore(P).cfg == EstimatorConfig()

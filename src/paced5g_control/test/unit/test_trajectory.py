@@ -29,8 +29,10 @@ def test_horizon_has_n_plus_one_points_spaced_by_dt():
 
 
 def test_unknown_shape_is_a_clear_error():
-    with pytest.raises(ValueError, match="unknown trajectory shape"):
+    with pytest.raises(ValueError, match="trajectory_generator.shape must be one of .*got 'spiral'"):
         make_shape({"shape": "spiral"})
+    with pytest.raises(ValueError, match="unknown parameter"):
+        make_shape({"shape": "circle", "radiuss": 2.0})   # a typo is no silent default
 
 
 def _derivatives_match(shape, times, h=1e-5, atol=1e-5):

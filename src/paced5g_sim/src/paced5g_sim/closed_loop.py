@@ -12,7 +12,8 @@ event queue on one simulated clock:
 - every Ts the MPC takes its stamp, solves, and the command reaches the drone ``delay_down``
   later (plus the measured solve time when ``solve_time_as_delay``); its loop-back reaches the
   edge another ``delay_up`` later and feeds the delay estimator;
-- an optional ball is thrown to pass through the reference at a given time.
+- an optional ball (paced5g_sim.obstacle.Ball, the simulator's) is thrown to pass through the
+  reference at a given time.
 
 ``run(cfg)`` returns a LoopResult with the time series and the metrics the benchmarks print.
 """
@@ -23,14 +24,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from paced5g_control.estimation_core import StateEstimatorCore
-from paced5g_control.model import ModelParams, rk4_step
-from paced5g_control.mpc_core import MpcConfig, MpcCore, ReferenceInput, state_input
-from paced5g_control.nmpc import NmpcConfig
+from paced5g_control.model import rk4_step
+from paced5g_control.mpc_core import MpcCore, ReferenceInput, state_input
 from paced5g_control.odometry import OdometrySample
-from paced5g_control.solver_guard import MODE_OPTIMAL, MODE_UNCOMPENSATED, NmpcOptimizer
+from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig, TrajectoryConfig
+from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.trajectory import make_shape, sample_horizon
 from paced5g_msgs.crazyflie_cmd import command_to_twist_fields
+from paced5g_msgs.modes import SOLVED_MODES
 from paced5g_msgs.rotations import quaternion_to_euler_zyx
+from paced5g_sim.obstacle import Ball, Throw
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.sim import CrazyflieSim, load_config
 
@@ -48,8 +51,7 @@ class LoopConfig:
     plant: str = "model"              # "model" or "sim"
     dt: float = 0.001                 # plant step [s]
     odom_rate: float = 100.0          # [Hz] (model plant; the sim has its own mocap rate)
-    trajectory: dict = field(default_factory=lambda: {"shape": "fast_circle"})
-    reference_extra: int = 15         # reference points beyond N+1 (as the generator publishes)
+    trajectory: dict = field(default_factory=lambda: {"shape": "fast_circle"})  # TrajectoryConfig mapping
     obstacle: dict = None             # {"t_cross": s, "offset": [m, m, m], "lead_time": s}
     solver: str = "rti_hpipm"
     solver_options: dict = field(default_factory=dict)
@@ -123,23 +125,13 @@ class SimPlant:
         return OdometrySample(t, np.array(pos), np.array(vel), roll, pitch, yaw, True)
 
 
-class Ball:
-    """A ball under gravity passing through ``target`` at ``t_cross``, launched ``lead_time`` before."""
-
-    def __init__(self, target, t_cross, offset, lead_time, gravity=9.81, floor=0.0):
-        self.g = np.array([0.0, 0.0, -gravity])
-        self.t0 = t_cross - lead_time
-        self.p0 = np.asarray(target, float) + np.asarray(offset, float)
-        self.v0 = (np.asarray(target, float) - self.p0) / lead_time - 0.5 * self.g * lead_time
-        self.floor = floor
-
-    def state(self, t):
-        """(active, position, velocity) at time t."""
-        if t < self.t0:
-            return False, self.p0.copy(), np.zeros(3)
-        d = t - self.t0
-        p = self.p0 + self.v0 * d + 0.5 * self.g * d * d
-        return bool(p[2] >= self.floor), p, self.v0 + self.g * d
+def crossing_ball(target, t_cross, offset=(1.5, 0.0, -0.2), lead_time=0.8, gravity=9.81):
+    """The simulator's Ball with one throw from ``target + offset`` that passes through
+    ``target`` at ``t_cross``, launched ``lead_time`` before (the benchmarks' crossing)."""
+    target = tuple(float(c) for c in target)
+    start = tuple(t + float(o) for t, o in zip(target, offset))
+    throw = Throw(t=t_cross - lead_time, start=start, aim_point=target, lead_time=lead_time)
+    return Ball([throw], floor_z=0.0, gravity=gravity)
 
 
 def _make_plant(cfg, model, p_start):
@@ -150,54 +142,56 @@ def _make_plant(cfg, model, p_start):
     return ModelPlant(model, np.r_[p_start, np.zeros(5)], cfg.dt)
 
 
-def run(cfg, model=None, optimizer=None):
-    """Fly ``cfg.duration`` seconds; returns a LoopResult. ``optimizer`` may be shared between runs."""
-    model = model or ModelParams()
-    ncfg = NmpcConfig.from_dict(cfg.nmpc)
-    Ts, N = ncfg.Ts, ncfg.horizon
-    if optimizer is None:
-        optimizer = NmpcOptimizer(ncfg, model, cfg.solver, cfg.solver_options)
-    else:
-        optimizer.reset()
+def _estimator(cfg, model):
     est_cfg = dict(cfg.estimator)
     if cfg.predictor == "none":
         est_cfg.setdefault("compensation", False)
     else:
         est_cfg.setdefault("predictor", cfg.predictor)
-    est = StateEstimatorCore(model, est_cfg)
-    core = MpcCore(MpcConfig.from_dict(dict({"rate": 1.0 / Ts}, **cfg.mpc)), ncfg, model)
-    shape = make_shape(dict(cfg.trajectory))
-    p_start = shape(0.0)[0]
-    plant = _make_plant(cfg, model, p_start)
-    dt = plant.dt
-    ball = None
-    if cfg.obstacle:
-        ob = cfg.obstacle
-        ball = Ball(shape(ob["t_cross"])[0], ob["t_cross"], ob.get("offset", (1.5, 0.0, -0.2)),
-                    ob.get("lead_time", 0.8), model.gravity)
-    events, order = [], [0]
+    return StateEstimatorCore(model, est_cfg)
 
-    def push(t, kind, payload):
-        order[0] += 1
-        heapq.heappush(events, (t, order[0], kind, payload))
 
-    n_steps = int(round(cfg.duration / dt))
-    odom_every = max(1, int(round(1.0 / (cfg.odom_rate * dt))))
-    next_tick = 0.0
-    truth_t, truth_p = [], []
-    log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve", "cpu")}
-    preds = []                      # (target time, predicted position)
-    worst_pen, min_dist, diverged = 0.0, math.inf, False
-    safe = ncfg.r_s + ncfg.r_d
-    for step in range(n_steps + 1):
-        t = step * dt
-        # 1. deliveries due by now, in time order
-        while events and events[0][0] <= t + 1e-12:
-            te, _, kind, pl = heapq.heappop(events)
+class _Flight:
+    """One run's state: the plant, the edge pipeline, the event queue and the logs.
+
+    A plant step of ``dt`` is :meth:`deliver` (what the link hands over by now), the MPC's
+    :meth:`tick` when one is due, :meth:`sample` (odometry leaving the drone) and
+    :meth:`physics`, in that order.
+    """
+
+    def __init__(self, cfg, model, optimizer):
+        self.cfg, self.model, self.optimizer = cfg, model, optimizer
+        self.ncfg = ncfg = optimizer.cfg
+        self.est = _estimator(cfg, model)
+        self.core = MpcCore(MpcConfig.from_dict(cfg.mpc), ncfg, model)
+        self.traj = TrajectoryConfig.from_dict(cfg.trajectory)
+        self.shape = make_shape(self.traj)
+        self.plant = _make_plant(cfg, model, self.shape(0.0)[0])
+        self.ball = None
+        if cfg.obstacle:
+            ob = cfg.obstacle
+            self.ball = crossing_ball(self.shape(ob["t_cross"])[0], ob["t_cross"], ob.get("offset", (1.5, 0.0, -0.2)),
+                                      ob.get("lead_time", 0.8), model.gravity)
+        self.events, self.order = [], 0
+        self.next_tick = 0.0
+        self.odom_every = max(1, int(round(1.0 / (cfg.odom_rate * self.plant.dt))))
+        self.truth_t, self.truth_p = [], []
+        self.log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve", "cpu")}
+        self.preds = []                      # (target time, predicted position)
+        self.worst_pen, self.min_dist, self.diverged = 0.0, math.inf, False
+
+    def push(self, t, kind, payload):
+        self.order += 1
+        heapq.heappush(self.events, (t, self.order, kind, payload))
+
+    def deliver(self, t):
+        """Deliveries due by ``t``, in time order."""
+        Ts, est = self.ncfg.Ts, self.est
+        while self.events and self.events[0][0] <= t + 1e-12:
+            te, _, kind, pl = heapq.heappop(self.events)
             if kind == "cmd":               # a command lands on the drone
-                seq, stamp, u = pl
-                plant.apply(u, te)
-                push(te + cfg.delay_up, "loopback", pl)
+                self.plant.apply(pl[2], te)
+                self.push(te + self.cfg.delay_up, "loopback", pl)
             elif kind == "loopback":
                 seq, stamp, u = pl
                 est.on_loopback(seq, stamp, u, Ts, te)
@@ -207,64 +201,100 @@ def run(cfg, model=None, optimizer=None):
                 if obs is not None:
                     est.on_obstacle_odometry(obs, te)
                 pu, po = est.predict_uav(te), est.predict_obstacle(te)
-                core.on_state(state_input(pu, te))
-                core.on_obstacle(state_input(po, te))
+                self.core.on_state(state_input(pu, te))
+                self.core.on_obstacle(state_input(po, te))
                 if pu.active and pu.tau > 0:
-                    preds.append((pu.measurement_stamp + pu.tau, pu.x[0:3].copy()))
-        # 2. the MPC's tick
-        if t + 1e-12 >= next_tick:
-            now = next_tick
-            next_tick += Ts
-            P, V, A = sample_horizon(shape, now, Ts, N + cfg.reference_extra)
-            core.on_reference(ReferenceInput(now, Ts, P, V, A))
-            req, info = core.prepare(now)
-            solve = 0.0
-            res = None
-            if req is not None:
-                res = optimizer.solve(req)
-                solve = res.solve_time
-                log["solve"].append(solve)
-                log["cpu"].append(res.cpu_time)
-            u = None
-            if req is not None or info["send"]:
-                u, mode, seq = core.finish(res)
-            if u is not None:
-                est.on_command(seq, now, u, Ts)
-                push(now + cfg.delay_down + (solve if cfg.solve_time_as_delay else 0.0), "cmd", (seq, now, u))
-                x = plant.truth()
-                log["t"].append(now)
-                log["p"].append(x[0:3])
-                log["ref"].append(shape(now)[0])
-                log["u"].append(u)
-                log["mode"].append(mode)
-                log["viol"].append(res.obstacle_violation if res is not None else 0.0)
-                err = np.linalg.norm(x[0:3] - log["ref"][-1])
-                if not (np.all(np.isfinite(x)) and err < UNSTABLE_ERROR) and now > cfg.settle:
-                    diverged = True
-                    break
-        # 3. odometry sampled now
-        sample = plant.odometry(t) if cfg.plant == "sim" else (plant.odometry(t) if step % odom_every == 0 else None)
-        if sample is not None:
-            obs = None
-            if ball is not None:
-                active, bp, bv = ball.state(t)
-                obs = OdometrySample(t, bp, bv, 0.0, 0.0, 0.0, active)
-            push(t + cfg.delay_up, "odom", (sample, obs))
-        # 4. physics
-        x = plant.truth()
-        truth_t.append(t)
-        truth_p.append(x[0:3])
+                    self.preds.append((pu.measurement_stamp + pu.tau, pu.x[0:3].copy()))
+
+    def tick(self):
+        """The MPC's step due now; False when the flight diverged."""
+        cfg, core, Ts = self.cfg, self.core, self.ncfg.Ts
+        now = self.next_tick
+        self.next_tick += Ts
+        P, V, A = sample_horizon(self.shape, now, Ts, self.traj.points(self.ncfg))  # as the generator publishes
+        core.on_reference(ReferenceInput(now, Ts, P, V, A))
+        req, info = core.prepare(now)
+        res = None
+        if req is not None:
+            res = self.optimizer.solve(req)
+            self.log["solve"].append(res.solve_time)
+            self.log["cpu"].append(res.cpu_time)
+        if req is None and not info["send"]:
+            return True
+        u, mode, seq = core.finish(res)
+        if u is None:
+            return True
+        self.est.on_command(seq, now, u, Ts)
+        delay = cfg.delay_down + (res.solve_time if cfg.solve_time_as_delay and res is not None else 0.0)
+        self.push(now + delay, "cmd", (seq, now, u))
+        x = self.plant.truth()
+        ref = self.shape(now)[0]
+        for k, v in (("t", now), ("p", x[0:3]), ("ref", ref), ("u", u), ("mode", mode),
+                     ("viol", res.obstacle_violation if res is not None else 0.0)):
+            self.log[k].append(v)
+        err = np.linalg.norm(x[0:3] - ref)
+        if not (np.all(np.isfinite(x)) and err < UNSTABLE_ERROR) and now > cfg.settle:
+            self.diverged = True
+        return not self.diverged
+
+    def ball_at(self, t):
+        """(active, position, velocity) of the ball at ``t``, or None without one."""
+        if self.ball is None:
+            return None
+        self.ball.update(t)
+        b = self.ball
+        return b.active, np.array(b.position), np.array(b.velocity)
+
+    def sample(self, t, step, ball):
+        """Odometry sampled now leaves for the edge (the UAV's, and the ball's with it)."""
+        sim = self.cfg.plant == "sim"
+        sample = self.plant.odometry(t) if sim or step % self.odom_every == 0 else None
+        if sample is None:
+            return
+        obs = None
         if ball is not None:
-            active, bp, _ = ball.state(t)
-            if active:
-                d = float(np.linalg.norm(bp - x[0:3]))
-                min_dist = min(min_dist, d)
-                worst_pen = max(worst_pen, safe - d)
-        plant.step()
-    return _result(cfg, ncfg, log, truth_t, truth_p, preds, worst_pen, min_dist, diverged, core, optimizer)
+            active, bp, bv = ball
+            obs = OdometrySample(t, bp, bv, 0.0, 0.0, 0.0, active)
+        self.push(t + self.cfg.delay_up, "odom", (sample, obs))
+
+    def physics(self, t, ball):
+        """Record the truth (and the true distance to the ball), then step the plant."""
+        x = self.plant.truth()
+        self.truth_t.append(t)
+        self.truth_p.append(x[0:3])
+        if ball is not None and ball[0]:
+            d = float(np.linalg.norm(ball[1] - x[0:3]))
+            self.min_dist = min(self.min_dist, d)
+            self.worst_pen = max(self.worst_pen, self.ncfg.r_s + self.ncfg.r_d - d)
+        self.plant.step()
 
 
-def _result(cfg, ncfg, log, truth_t, truth_p, preds, worst_pen, min_dist, diverged, core, optimizer):
+def run(cfg, model=None, optimizer=None):
+    """Fly ``cfg.duration`` seconds; returns a LoopResult. ``optimizer`` may be shared between runs
+    (it is reset; its NMPC configuration is then the one flown, ``cfg.nmpc`` is not read)."""
+    model = model or ModelParams()
+    if optimizer is None:
+        optimizer = NmpcOptimizer(NmpcConfig.from_dict(cfg.nmpc), model, cfg.solver, cfg.solver_options)
+    else:
+        optimizer.reset()
+    f = _Flight(cfg, model, optimizer)
+    dt = f.plant.dt
+    for step in range(int(round(cfg.duration / dt)) + 1):
+        t = step * dt
+        f.deliver(t)
+        if t + 1e-12 >= f.next_tick and not f.tick():
+            break
+        ball = f.ball_at(t)
+        f.sample(t, step, ball)
+        f.physics(t, ball)
+    return _result(f)
+
+
+def _result(f):
+    """The LoopResult of a finished flight: time series and the metrics the benchmarks print."""
+    cfg, ncfg, log = f.cfg, f.ncfg, f.log
+    truth_t, truth_p, preds, worst_pen, min_dist, diverged = f.truth_t, f.truth_p, f.preds, f.worst_pen, \
+        f.min_dist, f.diverged
     t = np.array(log["t"])
     pos, ref = np.array(log["p"]).reshape(-1, 3), np.array(log["ref"]).reshape(-1, 3)
     U = np.array(log["u"]).reshape(-1, 3)
@@ -296,13 +326,13 @@ def _result(cfg, ncfg, log, truth_t, truth_p, preds, worst_pen, min_dist, diverg
         "solve_max": float(solve.max()) if solve.size else math.nan,
         "solves": int(solve.size),
         "cpu_p50": float(np.median(log["cpu"])) if log["cpu"] else math.nan,
-        "failures": int(np.sum((modes != MODE_OPTIMAL) & (modes != MODE_UNCOMPENSATED))),
+        "failures": int(np.sum(~np.isin(modes, SOLVED_MODES))),
         "true_penetration": float(max(0.0, worst_pen)),
         "min_obstacle_distance": float(min_dist),
         "predicted_violation": float(np.max(log["viol"])) if log["viol"] else 0.0,
         "bound_excess": bound_excess, "rate_excess": rate_excess,
         "estimation_rms": float(np.sqrt(np.mean(est_err ** 2))) if est_err.size else math.nan,
     }
-    counters = dict(core.counters)
-    counters.update(("opt_" + k, v) for k, v in optimizer.counters.items())
+    counters = dict(f.core.counters)
+    counters.update(("opt_" + k, v) for k, v in f.optimizer.counters.items())
     return LoopResult(t, pos, ref, U, modes, solve, np.array(log["viol"]), est_err, metrics, counters)

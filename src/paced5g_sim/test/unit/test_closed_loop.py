@@ -4,7 +4,7 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from paced5g_control.nmpc import NmpcConfig  # noqa: E402
+from paced5g_control.params import NmpcConfig  # noqa: E402
 from paced5g_sim.closed_loop import LoopConfig, run  # noqa: E402
 
 CROSSING = {"t_cross": 4.0, "offset": [1.5, 0.0, -0.2], "lead_time": 0.8}

@@ -119,13 +119,14 @@ def test_hover_estimate_follows_the_edge_commands():
 
 # ---------------------------------------------------------------- closed-loop flights
 model = pytest.importorskip("paced5g_control.model")
+params = pytest.importorskip("paced5g_control.params")
 
 
 def fly(mass=0.027, v0=(0.0, 0.0, 0.0), t_loss=2.0, t_end=10.0, resume=None, odom_until=None, **fs):
     """Model (paper eqs. 1-4) at 500 Hz, odometry 100 Hz, edge hover commands 30 Hz until
     ``t_loss`` (and again from ``resume``), arbiter ticked at 50 Hz; cmd_vel goes back through
     crazyflie_cmd as the simulator does. The floor is z = 0. Returns (log, command times)."""
-    mp = model.ModelParams(mass=mass)
+    mp = params.ModelParams(mass=mass)
     arb = CommandArbiter(10.0, dict(fs))
     x = np.array([0.5, -0.3, 1.0, v0[0], v0[1], v0[2], 0.0, 0.0])
     u = np.zeros(3)

@@ -1,0 +1,103 @@
+"""What the MPC pod and the optimizer pod agree on, and nothing else (ROS-free).
+
+The MPC pod (mpc_core) builds an :class:`MpcRequest`; the optimizer pod (solver_guard) answers
+with an :class:`MpcResult` that is either solved (a checked first input and the plan it came
+from) or not (``reason`` says why). The optimizer keeps no plan: the one fallback, the last
+solved :class:`Plan` shifted by the steps since, then hover, is :func:`fallback_command`, used
+by mpc_core alone for every step without a solved answer (optimizer failure, timeout, busy,
+stale state). :func:`clip_command` is the projection both pods apply so that a command is
+always finite, inside the input bounds and inside the rate bounds around the last command.
+
+``cfg`` below is the NMPC configuration (``u_min``, ``u_max``, ``du_max``); the mode values
+are paced5g_msgs.modes, the one definition next to ControlStamped.msg.
+"""
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from paced5g_msgs.modes import MODE_HOVER, MODE_SHIFTED
+
+BOUND_TOL = 1e-5   # solver results this close to a bound are clipped onto it, farther is a failure
+
+
+@dataclass
+class MpcRequest:
+    """One solve, in SI units and plain arrays (the wire form is paced5g_msgs/SolveMpc)."""
+
+    x0: np.ndarray                    # (8,) initial state [p, v, phi, theta]
+    ref_pos: np.ndarray               # (N+1, 3) aligned reference: point j for stage j
+    ref_vel: np.ndarray
+    ref_acc: np.ndarray
+    u_prev: np.ndarray = None         # (3,) last applied command; None: hover
+    obstacle_active: bool = False
+    obstacle_pos: np.ndarray = None   # (3,) predicted obstacle position at the time of x0
+    obstacle_vel: np.ndarray = None
+    compensated: bool = True          # x0 was predicted (False: raw odometry, the paper's "without")
+    seq: int = 0
+    time_budget: float = 0.0          # [s] (<= 0: none)
+
+
+@dataclass
+class MpcResult:
+    """The optimizer's answer. ``solved``: ``u`` is the plan's first input, finite and inside
+    every bound; otherwise ``u``, ``u_plan`` and ``predicted_positions`` are None and the caller
+    falls back. Timing and solver fields are filled whenever the solver ran."""
+
+    solved: bool
+    u: np.ndarray = None              # (3,) [F N, phi_d rad, theta_d rad]
+    solver: str = ""
+    status: str = ""                  # the solver's own status
+    reason: str = ""                  # why not solved ("" when solved)
+    iterations: int = 0
+    solve_time: float = 0.0           # wall time of the solver call [s]
+    cpu_time: float = 0.0             # its CPU time [s] (differs from wall time on a loaded machine)
+    cost: float = math.nan
+    obstacle_violation: float = 0.0   # worst predicted sphere penetration [m]
+    min_obstacle_distance: float = math.inf
+    predicted_positions: np.ndarray = None   # (N+1, 3)
+    u_plan: np.ndarray = None                # (N, 3) the plan u was taken from (for the caller's fallback)
+    counters: "OrderedDict" = field(default_factory=OrderedDict)   # the optimizer's, cumulative
+
+
+class Plan:
+    """The last solved input sequence and how many steps of it have been used since."""
+
+    def __init__(self):
+        self.U = None
+        self.X = None
+        self.age = 0
+
+    def set(self, U, X):
+        self.U, self.X, self.age = np.array(U, dtype=float), np.array(X, dtype=float), 0
+
+    def next_shifted(self):
+        """The input for the next step of the stored plan and the positions from there on, or
+        (None, None) when it is used up."""
+        if self.U is None:
+            return None, None
+        self.age += 1
+        if self.age >= len(self.U):
+            self.U = self.X = None
+            return None, None
+        return self.U[self.age], self.X[self.age:]
+
+
+def clip_command(u, u_prev, cfg):
+    """Project u into the input bounds and the rate bounds around u_prev (both always finite)."""
+    u = np.minimum(np.maximum(np.asarray(u, dtype=float), cfg.u_min), cfg.u_max)
+    if u_prev is not None:
+        du = cfg.du_max
+        u = np.minimum(np.maximum(u, u_prev - du), u_prev + du)
+        u = np.minimum(np.maximum(u, cfg.u_min), cfg.u_max)
+    return u
+
+
+def fallback_command(plan, u_prev, hover, cfg):
+    """(u, mode, predicted positions or None): the shifted plan while it lasts, then hover,
+    approached within the rate bounds around ``u_prev``."""
+    u, X = plan.next_shifted()
+    if u is not None and np.all(np.isfinite(u)):
+        return clip_command(u, u_prev, cfg), MODE_SHIFTED, X[:, 0:3]
+    return clip_command(hover, u_prev, cfg), MODE_HOVER, None

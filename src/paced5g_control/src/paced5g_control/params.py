@@ -1,0 +1,443 @@
+"""Every typed parameter set of the control package, and the shipped YAML files (ROS-free).
+
+One set per section of config/*.yaml, all on :class:`paced5g_msgs.params.Params`: an unknown
+key is an error, values are cast like the field defaults, ``check()`` validates ranges. Each
+file holds exactly one section (``FILES``); which sections a node reads is ``NODE_SECTIONS``,
+and the launch files and pod manifests load exactly those files (tests/deploy and
+test_params check both).
+
+One home for each fact: Ts and N live only in ``nmpc`` (config/nmpc.yaml). The MPC runs at
+``NmpcConfig.rate`` = 1/Ts; the trajectory generator publishes at that rate, N + 1 +
+``extra_points`` points ``Ts`` apart. The dataclass defaults equal the shipped values
+(test_params), so ``NmpcConfig()`` in a benchmark is the configuration the pods fly.
+
+The names that a choice may take (predictors, shapes, delay methods, ...) are listed here, the
+bottom of the package, and the modules implementing them are checked against these lists by
+the unit tests, so this module imports nothing of the package but the model's dimensions.
+
+:func:`shipped` reads the package's own files into a :class:`Shipped` (the mission runner and
+the report take r_s and r_d from it); :func:`config_dir` finds them with rospkg, or in this
+package's source layout when ROS is absent.
+"""
+import math
+import numbers
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+from paced5g_control.model import NU, NX
+from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
+from paced5g_msgs.params import Params
+
+PACKAGE = "paced5g_control"
+
+# Names a choice may take; the implementing modules are tested against these.
+INTEGRATORS = ("rk4", "euler")
+TRANSCRIPTIONS = ("multiple_shooting", "single_shooting")
+INPUT_REFERENCES = ("hover", "feedforward")
+SOLVERS = ("rti_hpipm", "ipopt", "panoc")                      # paced5g_control.solvers.SOLVERS
+PREDICTORS = ("none", "paper", "rollout")                     # paced5g_control.predictor.PREDICTORS
+PAPER_POSITION_VELOCITY = ("old", "new", "mean")              # predictor.PaperPredictor
+OBSTACLE_MODELS = ("ballistic", "euler")                      # predictor.OBSTACLE_MODELS
+DELAY_METHODS = ("cumulative", "ewma", "window")              # delay_estimator
+SHAPES = ("circle", "fast_circle", "hover", "figure_eight", "waypoints")  # trajectory.make_shape
+
+
+def _one_of(section, key, value, allowed):
+    if value not in allowed:
+        raise ValueError("%s.%s must be one of %s, got %r" % (section, key, ", ".join(allowed), value))
+
+
+def _positive(section, obj, names, strict=True):
+    for k in names:
+        v = getattr(obj, k)
+        if not (v > 0 if strict else v >= 0):
+            raise ValueError("%s.%s must be %s, got %r" % (section, k, "> 0" if strict else ">= 0", v))
+
+
+def typed(cls, value):
+    """``value`` if it already is a ``cls``, else ``cls.from_dict(value)`` (a mapping or None):
+    the one conversion for the library calls that also take a plain mapping."""
+    return value if isinstance(value, cls) else cls.from_dict(value)
+
+
+# --------------------------------------------------------------------------------------------
+# config/model.yaml
+
+@dataclass
+class ModelParams(Params):
+    """The UAV model of paper eqs. 1-4 (paced5g_control.model), nominal Crazyflie 2.0."""
+
+    SECTION = "uav_model"
+
+    mass: float = 0.027                     # m [kg]
+    gravity: float = 9.81                   # |G| [m/s^2]
+    drag: tuple = (0.23, 0.23, 0.1)         # diagonal of A [1/s]
+    alpha_phi: float = 0.2                  # roll time constant [s]
+    alpha_theta: float = 0.2                # pitch time constant [s]
+    k_phi: float = 1.0                      # roll gain K_phi
+    k_theta: float = 1.0                    # pitch gain K_theta
+
+    def check(self):
+        _positive(self.SECTION, self, ("mass", "alpha_phi", "alpha_theta"))
+        _positive(self.SECTION, self, ("gravity",), strict=False)
+
+    @property
+    def hover_thrust(self):
+        """F that balances gravity at level attitude [N]."""
+        return self.mass * self.gravity
+
+    def hover_input(self):
+        return np.array([self.hover_thrust, 0.0, 0.0])
+
+
+# --------------------------------------------------------------------------------------------
+# config/nmpc.yaml
+
+_PWM_KEYS = (("thrust_min_pwm", "thrust_min"), ("thrust_max_pwm", "thrust_max"))
+
+
+@dataclass
+class NmpcConfig(Params):
+    """Horizon, weights and bounds of the NMPC (paper eqs. 14-19; SI units, angles in rad).
+
+    The file gives the thrust bounds as the Crazyflie's 16-bit motor command
+    (``thrust_min_pwm``, ``thrust_max_pwm``), converted to newtons with
+    paced5g_msgs.crazyflie_cmd, the project's one thrust map; the fields hold newtons.
+    """
+
+    SECTION = "nmpc"
+
+    horizon: int = 60                      # N
+    Ts: float = 1.0 / 30.0                 # sample time [s]; the MPC's period (rate = 1/Ts)
+    integrator: str = "rk4"                # "rk4" or "euler" (the paper's)
+    integrator_steps: int = 1              # integrator steps per Ts
+    transcription: str = "multiple_shooting"  # set by the solver back-end, not shipped
+    Q_x: tuple = (40.0, 40.0, 60.0, 4.0, 4.0, 4.0, 0.0, 0.0)   # on [p, v, phi, theta] error
+    Q_du: tuple = (20.0, 8.0, 8.0)         # on [F N, phi_d rad, theta_d rad] per step
+    Q_u: tuple = (10.0, 1.0, 1.0)          # on u - u^r
+    input_reference: str = "hover"         # "hover" (the paper) or "feedforward"
+    thrust_min: float = pwm_to_thrust(10000)   # F bounds [N] (shipped as PWM 10000 .. 60000)
+    thrust_max: float = pwm_to_thrust(60000)
+    angle_max: float = 0.4363              # |phi_d|, |theta_d| [rad] (25 deg)
+    dphi_max: float = 0.1                  # |phi_d,j - phi_d,j-1| [rad per step] (eq. 17)
+    dtheta_max: float = 0.1                # (eq. 18)
+    r_s: float = 0.2                       # safety radius [m]
+    r_d: float = 0.1                       # obstacle (collision sphere) radius [m]
+    slack_l1: float = 2.0e3                # exact penalty on the sphere violation [1/m^2]
+    slack_l2: float = 1.0e3                # its quadratic part [1/m^4]
+    obstacle_gravity: float = 9.81         # the obstacle falls freely [m/s^2]
+
+    @classmethod
+    def from_dict(cls, d=None, section=None):
+        """From the ``nmpc`` mapping; ``thrust_*_pwm`` become ``thrust_*`` in newtons."""
+        section = section or cls.SECTION
+        d = dict(d or {})
+        for key, attr in _PWM_KEYS:
+            if key not in d:
+                continue
+            if attr in d:
+                raise ValueError("%s: give %s or %s, not both" % (section, key, attr))
+            v = d.pop(key)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0 <= v <= 65535:
+                raise ValueError("%s.%s must be a motor command in 0..65535, got %r" % (section, key, v))
+            d[attr] = pwm_to_thrust(float(v))
+        return super().from_dict(d, section)
+
+    def check(self):
+        s = self.SECTION
+        if self.horizon < 1 or self.integrator_steps < 1 or not self.Ts > 0:
+            raise ValueError("%s: horizon, integrator_steps and Ts must be positive" % s)
+        _one_of(s, "integrator", self.integrator, INTEGRATORS)
+        _one_of(s, "transcription", self.transcription, TRANSCRIPTIONS)
+        _one_of(s, "input_reference", self.input_reference, INPUT_REFERENCES)
+        for name, n in (("Q_x", NX), ("Q_du", NU), ("Q_u", NU)):
+            q = getattr(self, name)
+            if len(q) != n or any(not (math.isfinite(v) and v >= 0) for v in q):
+                raise ValueError("%s.%s must be %d finite numbers >= 0, got %r" % (s, name, n, q))
+        _positive(s, self, ("thrust_min", "angle_max", "dphi_max", "dtheta_max", "r_s", "r_d", "slack_l1",
+                            "slack_l2", "obstacle_gravity"), strict=False)
+        if not self.thrust_min < self.thrust_max:
+            raise ValueError("%s: thrust_min must be below thrust_max" % s)
+        if self.slack_l1 <= 0 and self.slack_l2 <= 0:
+            raise ValueError("%s: the obstacle slack needs a positive weight" % s)
+
+    @property
+    def rate(self):
+        """The control rate [Hz]: one command per Ts."""
+        return 1.0 / self.Ts
+
+    @property
+    def u_min(self):
+        return np.array([self.thrust_min, -self.angle_max, -self.angle_max])
+
+    @property
+    def u_max(self):
+        return np.array([self.thrust_max, self.angle_max, self.angle_max])
+
+    @property
+    def du_max(self):
+        """Per-step bound on [F, phi_d, theta_d]: thrust is not rate-bounded in the paper."""
+        return np.array([np.inf, self.dphi_max, self.dtheta_max])
+
+
+# --------------------------------------------------------------------------------------------
+# config/optimizer.yaml
+
+@dataclass
+class OptimizerConfig(Params):
+    """The optimizer pod: which back-end, its options, where compiled solvers are cached."""
+
+    SECTION = "optimizer"
+
+    solver: str = "rti_hpipm"              # rti_hpipm | ipopt | panoc
+    cache_dir: str = ""                    # "" = $PACED5G_SOLVER_CACHE or <workspace>/.paced5g/solver_cache
+    compiler: str = "gcc"
+    compiler_flags: list = field(default_factory=lambda: ["-O1"])
+    solvers: dict = field(default_factory=dict)  # {back-end: options}; their defaults are in solvers.py
+
+    def check(self):
+        s = self.SECTION
+        _one_of(s, "solver", self.solver, SOLVERS)
+        if not self.compiler or not all(isinstance(f, str) for f in self.compiler_flags):
+            raise ValueError("%s: compiler must be named and compiler_flags must be strings" % s)
+        for name, options in self.solvers.items():
+            _one_of(s, "solvers", name, SOLVERS)
+            if not isinstance(options, dict):
+                raise ValueError("%s.solvers.%s must be a mapping, got %r" % (s, name, options))
+
+    def options(self, solver=None):
+        """The option mapping of ``solver`` (default: the chosen one), a copy; {} if none."""
+        return dict(self.solvers.get(solver or self.solver) or {})
+
+
+# --------------------------------------------------------------------------------------------
+# config/mpc.yaml
+
+@dataclass
+class MpcConfig(Params):
+    """The MPC pod (paced5g_control.mpc_core, SI units); its period is ``nmpc.Ts``."""
+
+    SECTION = "mpc"
+
+    wait_for_state: float = 0.012    # a step waits this long for a fresh prediction (0: plain timer) [s]
+    time_budget: float = 0.025       # optimizer call timeout [s] (then the fallback is sent)
+    state_max_age: float = 0.25      # a prediction made longer ago than this is stale [s]
+    reference_max_age: float = 1.0   # an older reference is stale: its end point is held [s]
+    obstacle_max_age: float = 0.25   # an older obstacle prediction counts as no obstacle [s]
+    uplink_delay: float = -1.0       # d_up for the alignment [s]; < 0: auto (see mpc_core)
+    max_clock_offset: float = 0.5    # auto d_up is trusted up to this [s]
+    max_extrapolation: float = 0.5   # beyond the reference's ends, extrapolate this long [s]
+    service: str = "optimizer/solve"
+    service_wait: float = 60.0       # wait this long for the optimizer at start-up [s] (first compile ~1 min)
+
+    def check(self):
+        s = self.SECTION
+        _positive(s, self, ("time_budget", "state_max_age"))
+        _positive(s, self, ("wait_for_state", "reference_max_age", "obstacle_max_age", "max_clock_offset",
+                            "max_extrapolation", "service_wait"), strict=False)
+        if not self.service:
+            raise ValueError("%s.service must name the optimizer's service" % s)
+
+    def check_with(self, nmpc):
+        """What depends on the period: a step's wait for a prediction must end within it."""
+        if not self.wait_for_state < nmpc.Ts:
+            raise ValueError("mpc.wait_for_state (%g s) must be below nmpc.Ts (%g s)" % (self.wait_for_state, nmpc.Ts))
+
+
+# --------------------------------------------------------------------------------------------
+# config/estimator.yaml
+
+@dataclass
+class DelayConfig(Params):
+    """The delay estimator (paced5g_control.delay_estimator): ``state_estimator/delay``."""
+
+    SECTION = "state_estimator.delay"
+
+    method: str = "cumulative"       # cumulative (eq. 5) | ewma | window
+    prior: float = 0.0               # tau_hat before the first sample [s]
+    max_delay: float = 1.0           # samples above this are rejected [s]
+    outlier_k: float = 6.0           # robust sigmas off the median that reject a sample (<= 0: off)
+    outlier_history: int = 50        # samples in that median / MAD
+    outlier_min_samples: int = 10    # no outlier gate before this many samples
+    outlier_floor: float = 0.01      # smallest robust sigma [s]
+    ewma_weight: float = 0.05        # method ewma: weight of the newest sample
+    window: int = 60                 # method window: samples averaged
+
+    def check(self):
+        s = self.SECTION
+        _one_of(s, "method", self.method, DELAY_METHODS)
+        _positive(s, self, ("max_delay",))
+        if not 0.0 <= self.prior <= self.max_delay:
+            raise ValueError("%s.prior must be in [0, max_delay], got %r" % (s, self.prior))
+        if self.outlier_history < 3 or self.outlier_floor < 0.0 or self.outlier_min_samples < 0:
+            raise ValueError("%s: outlier_history must be >= 3, outlier_floor and outlier_min_samples >= 0" % s)
+        if not 0.0 < self.ewma_weight <= 1.0:
+            raise ValueError("%s.ewma_weight must be in (0, 1], got %r" % (s, self.ewma_weight))
+        if self.window < 1:
+            raise ValueError("%s.window must be >= 1, got %r" % (s, self.window))
+
+
+@dataclass
+class EstimatorConfig(Params):
+    """The state estimator pod (paced5g_control.estimation_core), ``state_estimator``."""
+
+    SECTION = "state_estimator"
+
+    compensation: bool = True        # False: the paper's "without estimator" (tau = 0)
+    predictor: str = "rollout"       # rollout | paper | none
+    paper_position_velocity: str = "old"  # eq. 11 velocity of the paper predictor: old | new | mean
+    rollout_max_step: float = 0.02   # RK4 step of the rollout [s]
+    obstacle_model: str = "ballistic"  # ballistic (exact free fall) | euler (the paper's eq. 15)
+    obstacle_max_age: float = 0.5    # obstacle odometry older than this is treated as absent [s]
+    max_tau: float = 0.5             # predictions never reach further than this [s]
+    history_size: int = 256          # commands kept for the rollout
+    delay: DelayConfig = field(default_factory=DelayConfig)
+    # read by the node only (nodes/state_estimator), not by the core [s]; 0: off
+    log_period: float = 10.0
+    diagnostics_period: float = 1.0
+
+    def check(self):
+        s = self.SECTION
+        _one_of(s, "predictor", self.predictor, PREDICTORS)
+        _one_of(s, "paper_position_velocity", self.paper_position_velocity, PAPER_POSITION_VELOCITY)
+        _one_of(s, "obstacle_model", self.obstacle_model, OBSTACLE_MODELS)
+        _positive(s, self, ("rollout_max_step", "obstacle_max_age", "history_size"))
+        _positive(s, self, ("max_tau", "log_period", "diagnostics_period"), strict=False)
+        self.delay.check()
+
+
+# --------------------------------------------------------------------------------------------
+# config/trajectory.yaml
+
+@dataclass
+class TrajectoryConfig(Params):
+    """The trajectory generator (paced5g_control.trajectory); dt, N and rate come from nmpc."""
+
+    SECTION = "trajectory_generator"
+
+    extra_points: int = 15           # beyond N + 1, so the MPC aligns a delayed state without extrapolating
+    shape: str = "fast_circle"       # circle (the paper's), fast_circle, hover, figure_eight, waypoints
+    hold: float = 0.0                # hold the first point this long before the shape starts [s]
+    start_on: str = "cmd_stamped"    # the shape's clock starts at the first message here ("" = at start)
+    radius: float = 1.0              # [m] (figure_eight: half its width)
+    speed: float = 0.5               # fast_circle tangential speed; figure_eight r w [m/s]
+    center: tuple = (0.0, 0.0)       # [m]
+    z: float = 0.8                   # [m]
+    position: tuple = (0.0, 1.0, 0.8)  # hover point [m]
+    waypoints: list = field(default_factory=lambda: [[0.0, 0.0, 1.0, 0.8], [4.0, 1.0, 0.0, 0.8],
+                                                     [8.0, 0.0, -1.0, 0.8], [12.0, -1.0, 0.0, 0.8],
+                                                     [16.0, 0.0, 1.0, 0.8]])  # rows [t s, x m, y m, z m]
+    file: str = ""                   # waypoints from a CSV (rows t,x,y,z) instead
+    loop: bool = False               # waypoints: repeat after the last one
+
+    def check(self):
+        s = self.SECTION
+        _one_of(s, "shape", self.shape, SHAPES)
+        _positive(s, self, ("radius",))
+        _positive(s, self, ("extra_points", "hold", "speed"), strict=False)
+
+    def points(self, nmpc):
+        """Points per published horizon - 1 (``sample_horizon``'s n): N + extra_points."""
+        return nmpc.horizon + self.extra_points
+
+
+# --------------------------------------------------------------------------------------------
+# the shipped files
+
+SETS = {"uav_model": ModelParams, "nmpc": NmpcConfig, "optimizer": OptimizerConfig, "mpc": MpcConfig,
+        "state_estimator": EstimatorConfig, "trajectory_generator": TrajectoryConfig}
+FILES = {"uav_model": "model.yaml", "nmpc": "nmpc.yaml", "optimizer": "optimizer.yaml", "mpc": "mpc.yaml",
+         "state_estimator": "estimator.yaml", "trajectory_generator": "trajectory.yaml"}
+# The sections each node reads; its own is its private namespace "~", the others relative names.
+NODE_SECTIONS = {
+    "trajectory_generator": ("trajectory_generator", "nmpc"),
+    "state_estimator": ("state_estimator", "uav_model"),
+    "optimizer": ("optimizer", "nmpc", "uav_model"),
+    "mpc": ("mpc", "nmpc", "uav_model"),
+}
+
+
+def node_files(node):
+    """The config files a node needs loaded (launch files, pod manifests), in NODE_SECTIONS order."""
+    return [FILES[s] for s in NODE_SECTIONS[node]]
+
+
+@dataclass
+class Shipped:
+    """One typed set per section (attribute = section name)."""
+
+    uav_model: ModelParams
+    nmpc: NmpcConfig
+    optimizer: OptimizerConfig
+    mpc: MpcConfig
+    state_estimator: EstimatorConfig
+    trajectory_generator: TrajectoryConfig
+
+
+def config_dir():
+    """This package's config/: rospkg's answer, else the source layout next to this module."""
+    try:
+        import rospkg
+
+        return os.path.join(rospkg.RosPack().get_path(PACKAGE), "config")
+    except Exception as e:  # noqa: BLE001 - no rospkg (no ROS), or the package not on its path
+        reason = e
+    here = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "config"))
+    if os.path.isdir(here):
+        return here
+    raise FileNotFoundError("config/ of %s not found (%s)" % (PACKAGE, reason))
+
+
+def load_file(path):
+    """A YAML file's top-level mapping ({} if empty)."""
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict):
+        raise ValueError("%s: not a mapping" % path)
+    return data
+
+
+def raw_sections(directory=None):
+    """{section: mapping} as the shipped files hold them; each file must hold just its section."""
+    directory = directory or config_dir()
+    out = {}
+    for section, name in FILES.items():
+        data = load_file(os.path.join(directory, name))
+        if set(data) != {section}:
+            raise ValueError("%s must hold exactly the section %s, has %s" % (name, section, sorted(data)))
+        out[section] = data[section]
+    return out
+
+
+def from_sections(mappings):
+    """A Shipped from {section: mapping}; a missing section takes the defaults."""
+    unknown = sorted(set(mappings) - set(SETS))
+    if unknown:
+        raise ValueError("unknown parameter section(s) %s" % ", ".join(unknown))
+    return Shipped(**{s: cls.from_dict(mappings.get(s)) for s, cls in SETS.items()})
+
+
+def shipped(directory=None):
+    """The package's shipped configuration, typed and checked (``directory``: another config dir)."""
+    cfg = from_sections(raw_sections(directory))
+    cfg.mpc.check_with(cfg.nmpc)
+    return cfg
+
+
+def node_params(node, get_param, warn=None):
+    """{section: typed set} that ``node`` reads; ``get_param(name, default)`` is rospy.get_param
+    (the node's own section is read as "~", the shared ones by relative name). A section absent
+    from the parameter server takes the defaults (equal to the shipped file) and is reported to
+    ``warn(message)`` (rospy.logwarn): a launch file that forgot a file still flies, but says so."""
+    out = {}
+    for s in NODE_SECTIONS[node]:
+        value = get_param("~" if s == node else s, None)
+        if value is None and warn is not None:
+            warn("%s: no %s parameters (config/%s), using the defaults" % (node, s, FILES[s]))
+        out[s] = SETS[s].from_dict(value)
+    if "mpc" in out:
+        out["mpc"].check_with(out["nmpc"])
+    return out
