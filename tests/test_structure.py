@@ -7,7 +7,8 @@ Layers, bottom to top (docs/structure.md):
     paced5g_tunnel    the UDP tunnel                -> msgs
     paced5g_sim       test bench (simulator, closed loop, mission, report) -> msgs, control, tunnel
 
-Every import is counted, function-local ones too (a lazy import is still a dependency), in the
+Every import is counted, function-local and ``importorskip``/``import_module`` ones too (a lazy
+import is still a dependency), in the
 packages' modules, nodes, benchmarks and tests. A cross-package import outside the tests must be
 declared in the importing package's package.xml (a test may use a <test_depend>).
 """
@@ -50,7 +51,17 @@ def _imports(path):
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             out.add(node.module)
             out.update("%s.%s" % (node.module, a.name) for a in node.names)
+        elif isinstance(node, ast.Call) and _dynamic_import(node):
+            out.add(node.args[0].value)
     return out
+
+
+def _dynamic_import(call):
+    """pytest.importorskip("m"), importlib.import_module("m"), __import__("m") with a literal name."""
+    f = call.func
+    name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+    return (name in ("importorskip", "import_module", "__import__") and call.args
+            and isinstance(call.args[0], ast.Constant) and isinstance(call.args[0].value, str))
 
 
 def _module_of(path):

@@ -162,11 +162,22 @@ def _measure(uri, seconds, warmup, stats_file):
     stop.set()
     th.join()
     rospy.signal_shutdown("bench done")
-    os.kill(pid, 2)   # let the node write its stats file
-    end = time.monotonic() + 10
+    return _summary(rec, cpu, wall, _node_stats(pid, stats_file))
+
+
+def _node_stats(pid, stats_file, timeout=10.0):
+    """The node's counters: SIGINT makes it write its stats file on the way out ({} if it never does)."""
+    os.kill(pid, 2)
+    end = time.monotonic() + timeout
     while not os.path.exists(stats_file) and time.monotonic() < end:
         time.sleep(0.1)
-    st = json.load(open(stats_file)) if os.path.exists(stats_file) else {}
+    if not os.path.exists(stats_file):
+        return {}
+    with open(stats_file) as f:
+        return json.load(f)
+
+
+def _summary(rec, cpu, wall, st):
     rx = [b[0] - a[0] for a, b in zip(rec["uav"], rec["uav"][1:])]
     stamps = [b[1] - a[1] for a, b in zip(rec["uav"], rec["uav"][1:])]
     return {"cpu": cpu / wall, "odom_hz": len(rec["uav"]) / wall, "obs_hz": len(rec["obstacle"]) / wall,

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from paced5g_msgs.crazyflie_cmd import pwm_to_motor_thrust
-from paced5g_msgs.params import from_mapping
+from paced5g_msgs.params import Params
 from paced5g_sim import physics
 
 MIN_THRUST = 1000      # below this the legacy commander stops the motors
@@ -24,7 +24,9 @@ MAX_THRUST = 60000     # the legacy commander's cap
 
 
 @dataclass
-class FirmwareParams:
+class FirmwareParams(Params):
+    SECTION = "firmware"   # of config/crazyflie.yaml
+
     rate: float = 500.0               # attitude loop rate [Hz]
     attitude_kp: float = 4.85         # roll/pitch angle -> body rate gain [1/s]
     yaw_kp: float = 3.0               # yaw angle -> yaw rate gain [1/s]
@@ -35,12 +37,9 @@ class FirmwareParams:
     level_timeout: float = 0.5        # watchdog: level the attitude after [s]
     cutoff_timeout: float = 2.0       # watchdog: motors off and thrust re-locked after [s]
 
-    @classmethod
-    def from_dict(cls, d):
-        p = from_mapping(cls, d, "firmware")
-        if not (p.rate > 0 and p.level_timeout > 0 and p.cutoff_timeout > p.level_timeout):
-            raise ValueError("firmware: need rate > 0 and 0 < level_timeout < cutoff_timeout: %r" % (p,))
-        return p
+    def check(self):
+        if not (self.rate > 0 and self.level_timeout > 0 and self.cutoff_timeout > self.level_timeout):
+            raise ValueError("firmware: need rate > 0 and 0 < level_timeout < cutoff_timeout: %r" % (self,))
 
 
 def _wrap(a):

@@ -15,7 +15,7 @@ under a millisecond on an idle core (the kernel's timer slack alone is ~50 us).
 
 Counters go to ``--stats-file`` as JSON (rewritten every ``stats_period`` s and at exit;
 format: {"profile", "seed", "elapsed", "up": {...}, "down": {...}}, per direction the keys of
-:meth:`paced5g_sim.link.ChannelStats.as_dict`), and a summary is printed at exit.
+:meth:`paced5g_sim.link_stats.ChannelStats.as_dict`), and a summary is printed at exit.
 """
 import argparse
 import heapq
@@ -248,7 +248,7 @@ def main(argv=None, on_stats=None):
     next_stats = [start]
 
     def report():
-        st = relay.stats(prof["name"], args.seed)
+        st = relay.stats(prof.name, args.seed)
         if args.stats_file:
             write_json_atomic(args.stats_file, st)
         if on_stats is not None:
@@ -266,7 +266,7 @@ def main(argv=None, on_stats=None):
         return False
 
     print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s%s" % (
-        prof["name"], args.listen[0], relay.listen_address[1], args.edge[0], args.edge[1], args.seed,
+        prof.name, args.listen[0], relay.listen_address[1], args.edge[0], args.edge[1], args.seed,
         "" if relay.kernel_ts else " (no kernel timestamps)", "" if relay.realtime else " (normal scheduling)"),
         flush=True)
     try:
@@ -275,7 +275,7 @@ def main(argv=None, on_stats=None):
         report()
         relay.close()
     if not args.quiet:
-        print(summary(relay.stats(prof["name"], args.seed)), flush=True)
+        print(summary(relay.stats(prof.name, args.seed)), flush=True)
     return 0
 
 

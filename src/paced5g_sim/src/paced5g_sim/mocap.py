@@ -10,23 +10,23 @@ import math
 import random
 from dataclasses import dataclass
 
-from paced5g_msgs.params import from_mapping
+from paced5g_msgs.params import Params
 
 
 @dataclass
-class MocapParams:
+class MocapParams(Params):
+    SECTION = "mocap"   # of config/crazyflie.yaml
+
     rate: float = 100.0              # sample rate [Hz]
     position_noise: float = 0.0003   # std of each position coordinate [m] (Vicon: sub-mm)
     orientation_noise: float = 0.0   # std of a small rotation about each body axis [rad]
     velocity_cutoff: float = 20.0    # low-pass cut-off of the velocity estimate [Hz]
     seed: int = 1
 
-    @classmethod
-    def from_dict(cls, d):
-        p = from_mapping(cls, d, "mocap")
-        if not (p.rate > 0 and p.position_noise >= 0 and p.orientation_noise >= 0 and p.velocity_cutoff > 0):
-            raise ValueError("mocap: need rate > 0, noise >= 0, velocity_cutoff > 0: %r" % (p,))
-        return p
+    def check(self):
+        if not (self.rate > 0 and self.position_noise >= 0 and self.orientation_noise >= 0
+                and self.velocity_cutoff > 0):
+            raise ValueError("mocap: need rate > 0, noise >= 0, velocity_cutoff > 0: %r" % (self,))
 
 
 class MarkerTrack:

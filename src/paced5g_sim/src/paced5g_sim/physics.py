@@ -31,7 +31,7 @@ import math
 from dataclasses import dataclass
 
 from paced5g_msgs.crazyflie_cmd import PWM_MAX, pwm_to_motor_thrust
-from paced5g_msgs.params import from_mapping
+from paced5g_msgs.params import Params
 from paced5g_msgs.rotations import euler_zyx_to_quaternion, quaternion_to_euler_zyx
 
 IP, IV, IQ, IW, IR = 0, 3, 6, 10, 13
@@ -39,8 +39,10 @@ NSTATE = 17
 
 
 @dataclass
-class QuadParams:
+class QuadParams(Params):
     """Physical parameters [SI]. Defaults: Crazyflie 2.0 (docs/sources.md#crazyflie: Förster 2015, RotorS/CrazyS)."""
+
+    SECTION = "physics"   # of config/crazyflie.yaml
 
     mass: float = 0.027                  # [kg]
     inertia: tuple = (16.57e-6, 16.66e-6, 29.26e-6)  # Ixx, Iyy, Izz [kg m^2] (Förster)
@@ -54,14 +56,10 @@ class QuadParams:
     motor_tau_down: float = 0.025        # decelerating [s]
     max_motor_pwm: float = PWM_MAX       # per-motor thrust limit = Förster's map at this command
 
-    @classmethod
-    def from_dict(cls, d):
-        """Build from the ``physics`` mapping of config/crazyflie.yaml; unknown keys are an error."""
-        p = from_mapping(cls, d, "physics")
+    def check(self):
         positive = ("mass", "arm_length", "motor_constant", "motor_tau_up", "motor_tau_down")
-        if not all(getattr(p, k) > 0 for k in positive) or not all(i > 0 for i in p.inertia):
-            raise ValueError("physics: %s and inertia must be positive: %r" % (", ".join(positive), p))
-        return p
+        if not all(getattr(self, k) > 0 for k in positive) or not all(i > 0 for i in self.inertia):
+            raise ValueError("physics: %s and inertia must be positive: %r" % (", ".join(positive), self))
 
     @property
     def max_motor_thrust(self):

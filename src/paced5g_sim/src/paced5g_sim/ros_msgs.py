@@ -62,7 +62,7 @@ def new_ground_truth():
 
 
 def link_stats_msg(stamp, direction, profile, s):
-    """LinkStats from one direction's :meth:`paced5g_sim.link.ChannelStats.as_dict`."""
+    """LinkStats from one direction's :meth:`paced5g_sim.link_stats.ChannelStats.as_dict`."""
     msg = LinkStats()
     msg.header.stamp = stamp
     msg.direction, msg.profile = direction, profile

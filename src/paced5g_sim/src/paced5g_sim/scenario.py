@@ -16,19 +16,64 @@ A scenario is a plain mapping (the launch file loads it into ``crazyflie_sim/sce
       throws:                       # see paced5g_sim.obstacle.Throw.from_dict
         - {t: 8.0, start: [1.2, -2.6, 1.0], aim: {target: uav, lead_time: 0.8}}
 """
-import math
 from dataclasses import dataclass, field
 
 import yaml
 
+from paced5g_msgs.params import Params
 from paced5g_sim import paths
-from paced5g_sim.obstacle import Throw, vec3
+from paced5g_sim.obstacle import Throw
 
 TIME_ORIGINS = ("first_thrust", "start")
 
 
 @dataclass
+class UavSection(Params):
+    """The file's ``uav`` mapping."""
+
+    SECTION = "uav"
+
+    start: tuple = (0.0, 1.0, 0.0)
+    yaw: float = 0.0
+    held_until_thrust: bool = False
+
+
+@dataclass
+class ObstacleSection(Params):
+    """The file's ``obstacle`` mapping (each throw is parsed by ``Throw.from_dict``)."""
+
+    SECTION = "obstacle"
+
+    radius: float = 0.1
+    throws: list = field(default_factory=list)
+
+
+@dataclass
+class ScenarioFile(Params):
+    """A scenario file as written, before :class:`Scenario` flattens it."""
+
+    SECTION = "scenario"
+
+    name: str = "unnamed"
+    description: str = ""
+    floor_z: float = 0.0
+    time_origin: str = "first_thrust"
+    uav: UavSection = field(default_factory=UavSection)
+    obstacle: ObstacleSection = field(default_factory=ObstacleSection)
+
+    def check(self):
+        if self.time_origin not in TIME_ORIGINS:
+            raise ValueError("scenario %s: time_origin must be one of %s" % (self.name, TIME_ORIGINS))
+        if self.uav.start[2] < self.floor_z:
+            raise ValueError("scenario %s: uav.start is below the floor" % self.name)
+        if not self.obstacle.radius > 0:
+            raise ValueError("scenario %s: obstacle.radius must be > 0" % self.name)
+
+
+@dataclass
 class Scenario:
+    """What the simulator needs of a scenario (flat: the closed loop builds one in code)."""
+
     name: str = "unnamed"
     description: str = ""
     floor_z: float = 0.0
@@ -41,29 +86,13 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, d):
-        d = dict(d or {})
-        uav = dict(d.pop("uav", {}) or {})
-        obs = dict(d.pop("obstacle", {}) or {})
-        sc = cls(name=str(d.pop("name", "unnamed")), description=str(d.pop("description", "")),
-                 floor_z=float(d.pop("floor_z", 0.0)), time_origin=str(d.pop("time_origin", "first_thrust")))
-        if d:
-            raise ValueError("scenario %s: unknown key(s) %s" % (sc.name, sorted(d)))
-        if sc.time_origin not in TIME_ORIGINS:
-            raise ValueError("scenario %s: time_origin must be one of %s" % (sc.name, TIME_ORIGINS))
-        sc.start = vec3(uav.pop("start", (0.0, 1.0, 0.0)), "uav.start")
-        sc.yaw = float(uav.pop("yaw", 0.0))
-        sc.held_until_thrust = bool(uav.pop("held_until_thrust", False))
-        if uav:
-            raise ValueError("scenario %s: unknown uav key(s) %s" % (sc.name, sorted(uav)))
-        if sc.start[2] < sc.floor_z:
-            raise ValueError("scenario %s: uav.start is below the floor" % sc.name)
-        sc.obstacle_radius = float(obs.pop("radius", 0.1))
-        sc.throws = [Throw.from_dict(th) for th in (obs.pop("throws", None) or [])]
-        if obs:
-            raise ValueError("scenario %s: unknown obstacle key(s) %s" % (sc.name, sorted(obs)))
-        if not (math.isfinite(sc.yaw) and sc.obstacle_radius > 0):
-            raise ValueError("scenario %s: yaw must be finite and obstacle.radius > 0" % sc.name)
-        return sc
+        """From a scenario file's mapping; errors name the scenario and the key."""
+        name = d.get("name", "unnamed") if isinstance(d, dict) else "unnamed"
+        f = ScenarioFile.from_dict(d, "scenario %s" % name)
+        return cls(name=f.name, description=f.description, floor_z=f.floor_z, time_origin=f.time_origin,
+                   start=f.uav.start, yaw=f.uav.yaw, held_until_thrust=f.uav.held_until_thrust,
+                   obstacle_radius=f.obstacle.radius,
+                   throws=[Throw.from_dict(th) for th in (f.obstacle.throws or [])])
 
 
 def load(name_or_path):

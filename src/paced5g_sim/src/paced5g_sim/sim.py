@@ -7,44 +7,59 @@ when to call :meth:`CrazyflieSim.step`, so the same code runs faster or slower t
 """
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import yaml
 
+from paced5g_msgs.params import Params
 from paced5g_sim import driver, paths, physics
 from paced5g_sim.firmware import Firmware, FirmwareParams
 from paced5g_sim.mocap import Mocap, MocapParams
 from paced5g_sim.obstacle import Ball
+from paced5g_sim.physics import QuadParams
 from paced5g_sim.scenario import Scenario
 
 UAV_RADIUS = 0.065   # Crazyflie 2.0 with propellers, centre to prop tip [m] (hit counting only)
 
 
 @dataclass
-class SimConfig:
-    physics: physics.QuadParams
-    firmware: FirmwareParams
-    mocap: MocapParams
+class SimConfig(Params):
+    """The ``crazyflie_sim`` mapping of config/crazyflie.yaml: the world, then the node's run settings."""
+
+    SECTION = "crazyflie_sim"
+
+    physics: QuadParams = field(default_factory=QuadParams)
+    firmware: FirmwareParams = field(default_factory=FirmwareParams)
+    mocap: MocapParams = field(default_factory=MocapParams)
     dt: float = 0.002                 # physics step [s]
     angle_max: float = 30.0           # driver-side roll/pitch clamp [deg] (see driver.py)
     yaw_rate_max: float = 200.0       # [deg/s]
+    # read by the node only (nodes/crazyflie_sim); 0 rates: every physics step
+    real_time_factor: float = 1.0     # sim seconds per wall second
+    publish_clock: bool = False       # publish /clock (sim time)
+    clock_rate: float = 0.0           # /clock messages per sim second [Hz]
+    ground_truth_rate: float = 0.0    # sim/ground_truth messages per sim second [Hz]
+    max_lag: float = 0.1              # wall-clock stall [s] after which the pacer shifts its schedule
+    stats_file: str = ""              # write the counters as JSON here at shutdown ("": don't)
+    scenario: dict = field(default_factory=dict)   # config/scenarios/*.yaml, loaded by the launch file
 
-    @classmethod
-    def from_dict(cls, d):
-        """From the ``crazyflie_sim`` mapping of config/crazyflie.yaml (node-level keys ignored)."""
-        d = dict(d or {})
-        cfg = cls(physics.QuadParams.from_dict(d.get("physics")), FirmwareParams.from_dict(d.get("firmware")),
-                  MocapParams.from_dict(d.get("mocap")), float(d.get("dt", 0.002)),
-                  float(d.get("angle_max", 30.0)), float(d.get("yaw_rate_max", 200.0)))
-        div = cfg.firmware_divider
-        if not (cfg.dt > 0 and abs(div * cfg.dt * cfg.firmware.rate - 1.0) < 1e-6):
+    def check(self):
+        div = self.firmware_divider
+        if not (self.dt > 0 and abs(div * self.dt * self.firmware.rate - 1.0) < 1e-6):
             raise ValueError("dt=%g must divide the firmware period 1/%g into a whole number of steps"
-                             % (cfg.dt, cfg.firmware.rate))
-        return cfg
+                             % (self.dt, self.firmware.rate))
+        if not (self.real_time_factor > 0 and self.clock_rate >= 0 and self.ground_truth_rate >= 0
+                and self.max_lag > 0):
+            raise ValueError("crazyflie_sim: need real_time_factor > 0, clock_rate and ground_truth_rate >= 0, "
+                             "max_lag > 0")
 
     @property
     def firmware_divider(self):
         return max(1, int(round(1.0 / (self.firmware.rate * self.dt))))
+
+    def every(self, rate):
+        """Physics steps between messages at ``rate`` [Hz] per sim second (0 or above 1/dt: every step)."""
+        return max(1, int(round(1.0 / (rate * self.dt)))) if rate > 0 else 1
 
 
 def load_config(path=None):

@@ -6,16 +6,10 @@ import statistics
 
 import pytest
 
-from paced5g_sim.link import (
-    Channel,
-    GilbertElliottLoss,
-    Histogram,
-    Outages,
-    channels,
-    load_profile,
-    make_delay,
-    make_loss,
-)
+from paced5g_sim.link import Channel, channels, load_profile
+from paced5g_sim.link_delay import make_delay
+from paced5g_sim.link_loss import GilbertElliottLoss, Outages, make_loss
+from paced5g_sim.link_stats import Histogram
 from paced5g_sim.paths import config_dir
 
 N = 20000

@@ -3,11 +3,15 @@
 config/edge.yaml and config/onboard.yaml hold them under the node name ``udp_tunnel``; the
 topic tables of the two files must describe the same topics with the same ids (the endpoints
 compare a digest of them during the handshake and refuse a peer that differs).
+
+Both are read the workspace's one way (:mod:`paced5g_msgs.params`): an unknown key is an error
+naming its section (``udp_tunnel`` or ``topics[i]``), each value is cast like its default.
 """
 import hashlib
 import struct
 from dataclasses import dataclass, field
 
+from paced5g_msgs.params import Params, from_mapping
 from paced5g_tunnel import crypto, wire
 
 ROLES = ("edge", "onboard")
@@ -41,7 +45,9 @@ class TopicSpec:
 
 
 @dataclass
-class TunnelConfig:
+class TunnelConfig(Params):
+    SECTION = "udp_tunnel"
+
     role: str
     topics: list
     listen: tuple = None        # (host, port) to bind; edge default 0.0.0.0:47000, onboard 0.0.0.0:0
@@ -78,33 +84,27 @@ class TunnelConfig:
         return None
 
     @classmethod
-    def from_dict(cls, d):
-        """Build from the ``~`` parameter dict; ValueError with a readable message if invalid."""
+    def from_dict(cls, d=None, section=None):
+        """Build from the ``~`` parameter dict; ValueError with a readable message if invalid.
+
+        ``listen`` and ``peer`` are "host:port" strings in the file and (host, port) here.
+        """
         d = dict(d or {})
-        role = d.pop("role", None)
+        role = d.get("role")
         if role not in ROLES:
             raise ValueError("~role must be one of %s, got %r" % (ROLES, role))
-        topics = parse_topics(d.pop("topics", None), role)
-        known = set(cls.__dataclass_fields__) - {"role", "topics"}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError("unknown tunnel parameters: %s" % ", ".join(unknown))
+        d["topics"] = parse_topics(d.get("topics"), role)
         listen = d.pop("listen", "")
         peer = d.pop("peer", "")
-        cfg = cls(role=role, topics=topics, **d)
+        cfg = from_mapping(cls, d, section or cls.SECTION)
         cfg.listen = parse_address(listen) if listen else (("0.0.0.0", 47000) if role == "edge" else ("0.0.0.0", 0))
         cfg.peer = parse_address(peer) if peer else None
-        cfg._check()
+        cfg.check()
         return cfg
 
-    def _check(self):
+    def check(self):
         if self.role == "onboard" and self.peer is None:
             raise ValueError("the onboard endpoint needs ~peer (host:port of the edge or link emulator)")
-        for name in ("max_datagram", "max_message", "reassembly_max_bytes", "reassembly_max_pending", "socket_buffer"):
-            setattr(self, name, int(getattr(self, name)))
-        for name in ("reassembly_timeout", "keepalive_period", "rebind_after", "stats_period", "unlock_rate"):
-            setattr(self, name, float(getattr(self, name)))
-        self.insecure = _as_bool(self.insecure, "insecure")
         if not 128 <= self.max_datagram <= 65507:
             raise ValueError("max_datagram must be in [128, 65507], got %d" % self.max_datagram)
         if self.replay_window < 64:
@@ -126,10 +126,9 @@ def parse_topics(items, role):
         raise ValueError("~topics is empty: nothing to tunnel")
     topics, ids, names = [], set(), set()
     for i, item in enumerate(items):
-        item = dict(item)
         try:
-            t = TopicSpec(**item)
-        except TypeError as e:
+            t = from_mapping(TopicSpec, item, "topics[%d]" % i)
+        except TypeError as e:   # a required key (id, name, type, direction) is missing
             raise ValueError("topics[%d]: %s" % (i, e)) from None
         if t.direction not in DIRECTIONS:
             raise ValueError("topics[%d] (%s): direction must be 'out' or 'in'" % (i, t.name))
@@ -139,11 +138,6 @@ def parse_topics(items, role):
             raise ValueError("topics[%d]: duplicate id %d or name %r" % (i, t.id, t.name))
         if not isinstance(t.type, str) or t.type.count("/") != 1:
             raise ValueError("topics[%d] (%s): type must be 'package/Message'" % (i, t.name))
-        t.queue_size = int(t.queue_size)
-        t.rate_limit = float(t.rate_limit)
-        t.latest_only = _as_bool(t.latest_only, "latest_only")
-        t.subscribe = _as_bool(t.subscribe, "subscribe")
-        t.direct_publish = _as_bool(t.direct_publish, "direct_publish")
         ids.add(t.id)
         names.add(t.name)
         topics.append(t)
@@ -174,10 +168,3 @@ def parse_address(text):
         raise ValueError("address %r: port out of range" % (text,))
     return host, port
 
-
-def _as_bool(v, name):
-    if isinstance(v, bool):
-        return v
-    if isinstance(v, str) and v.lower() in ("true", "false"):
-        return v.lower() == "true"
-    raise ValueError("%s must be true or false, got %r" % (name, v))

@@ -18,18 +18,18 @@ source port (a stale conntrack entry can blackhole a fixed one, kubernetes/kuber
 """
 import logging
 import select
-import socket
 import threading
 import time
 from collections import namedtuple
 
-from paced5g_tunnel import wire
+from paced5g_tunnel import udp, wire
 from paced5g_tunnel.config import topic_table_digest
 from paced5g_tunnel.crypto import AuthError, Keyring
 from paced5g_tunnel.fragment import Reassembler, split
 from paced5g_tunnel.policy import LatestOnly, TokenBucket
 from paced5g_tunnel.session import PeerSessions, random_u64
 from paced5g_tunnel.stats import Stats
+from paced5g_tunnel.udp import format_address
 
 Delivery = namedtuple("Delivery", "session number time_ns addr")
 
@@ -37,13 +37,7 @@ _LOG = logging.getLogger("paced5g_tunnel")
 _DRAIN_MAX = 512          # datagrams read per wake-up before timers get a look in
 _PENDING_TTL = 10.0       # [s] forget an unconfirmed peer session not heard from this long
 _CHALLENGE_RATE = 20.0    # [1/s] challenges sent to unconfirmed sessions (bounds reflection)
-
-
-def format_address(addr):
-    if not addr:
-        return ""
-    host, port = addr[0], addr[1]
-    return ("[%s]:%d" if ":" in host else "%s:%d") % (host, port)
+_UNDECODABLE = object()   # a codec's failure (a decoded message may be anything, even None)
 
 
 class Endpoint:
@@ -94,42 +88,12 @@ class Endpoint:
         self._last_rebind = now
         self._family = 0                       # any; the onboard endpoint takes its peer's
         if onboard:
-            self.peer_addr, self._family = self._resolve(cfg.peer)
-        self.sock = self._open_socket(cfg.listen)
+            self.peer_addr, self._family = udp.resolve(cfg.peer)
+        self.sock = udp.open_socket(cfg.listen, self._family, cfg.socket_buffer)
         self._stop = threading.Event()
         self._thread = None
 
     # ------------------------------------------------------------------ sockets
-    def _resolve(self, hostport):
-        host, port = hostport
-        info = socket.getaddrinfo(host, port, 0, socket.SOCK_DGRAM)[0]
-        return info[4][:2], info[0]
-
-    def _open_socket(self, listen):
-        host, port = listen
-        if self._family == socket.AF_INET6 and host in ("0.0.0.0", ""):
-            host = "::"
-        family, _, _, _, sockaddr = socket.getaddrinfo(host or None, port, self._family, socket.SOCK_DGRAM, 0,
-                                                       socket.AI_PASSIVE)[0]
-        sock = socket.socket(family, socket.SOCK_DGRAM)
-        # the *FORCE variants pass net.core.rmem_max where permitted (CAP_NET_ADMIN)
-        for opts in ((getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF),
-                     (getattr(socket, "SO_SNDBUFFORCE", None), socket.SO_SNDBUF)):
-            for opt in opts:
-                try:
-                    if opt is not None:
-                        sock.setsockopt(socket.SOL_SOCKET, opt, self.cfg.socket_buffer)
-                        break
-                except OSError:
-                    pass
-        try:
-            sock.bind(sockaddr)
-        except OSError:
-            sock.close()
-            raise
-        sock.setblocking(False)
-        return sock
-
     @property
     def address(self):
         """The bound (host, port)."""
@@ -138,7 +102,7 @@ class Endpoint:
     def rebind(self):
         """Move to a new ephemeral source port (onboard; see the module docstring)."""
         host = self.cfg.listen[0]
-        new = self._open_socket((host, 0))
+        new = udp.open_socket((host, 0), self._family, self.cfg.socket_buffer)
         with self._tx_lock:
             old, self.sock = self.sock, new
         old.close()
@@ -231,66 +195,80 @@ class Endpoint:
                 self.log.exception("tunnel: internal error on a datagram from %s", format_address(addr))
 
     def _handle(self, data, addr, now):
-        st = self.stats
-        st.datagrams += 1
-        n = len(data)
-        if n > self.cfg.max_datagram:
-            st.drops["oversized"] += 1
+        opened = self._open(data, now)
+        if opened is None:
             return
-        try:
-            h = wire.unpack_header(data)
-        except wire.HeaderError as e:
-            st.drops[e.reason] += 1
-            return
-        if h.flags & (wire.FLAG_UP | wire.FLAG_INSECURE) != self._rx_flags:
-            diff = (h.flags ^ self._rx_flags) & wire.FLAG_INSECURE
-            st.drops["insecure_mismatch" if diff else "wrong_direction"] += 1
-            return
-        if n < self._min_len:
-            st.drops["truncated"] += 1
-            return
-        sid = h.session
-        sessions = self.sessions
-        if sessions.is_retired(sid):
-            st.drops["old_session"] += 1
-            return
-        s = sessions.get(sid)
-        fresh = s is None
-        if fresh:
-            s = sessions.candidate(sid, now)
-        elif not s.window.check(h.seq):
-            st.drops["replay"] += 1
-            return
-        hdr = data[:wire.HEADER_LEN]
-        try:
-            body = s.cipher.open(h.seq, hdr, data[wire.HEADER_LEN:])
-        except AuthError:
-            st.drops["auth"] += 1
-            return
-        s.window.update(h.seq)
-        s.last_seen = now
-        if fresh:
-            sessions.admit(s)
+        s, h, body = opened
         if h.flags & wire.FLAG_CONTROL:
             self._on_control(s, h, body, addr, now)
             return
         if not s.confirmed:
-            st.drops["unconfirmed_session"] += 1
+            self.stats.drops["unconfirmed_session"] += 1
             self._challenge(s, addr, now)
             return
         self._heard_from(addr, now)
+        self._deliver(s.sid, h, body, len(data), addr, now)
+
+    def _open(self, data, now):
+        """(session, header, plaintext) of an authentic, fresh datagram; None after a counted drop.
+
+        The order is the cost order: length and header before any session lookup, the replay
+        window before the AEAD, and a session enters the table only once a datagram of it opened.
+        """
+        st = self.stats
+        st.datagrams += 1
+        if len(data) > self.cfg.max_datagram:
+            st.drops["oversized"] += 1
+            return None
+        try:
+            h = wire.unpack_header(data)
+        except wire.HeaderError as e:
+            st.drops[e.reason] += 1
+            return None
+        if h.flags & (wire.FLAG_UP | wire.FLAG_INSECURE) != self._rx_flags:
+            diff = (h.flags ^ self._rx_flags) & wire.FLAG_INSECURE
+            st.drops["insecure_mismatch" if diff else "wrong_direction"] += 1
+            return None
+        if len(data) < self._min_len:
+            st.drops["truncated"] += 1
+            return None
+        sessions = self.sessions
+        if sessions.is_retired(h.session):
+            st.drops["old_session"] += 1
+            return None
+        s = sessions.get(h.session)
+        fresh = s is None
+        if fresh:
+            s = sessions.candidate(h.session, now)
+        elif not s.window.check(h.seq):
+            st.drops["replay"] += 1
+            return None
+        try:
+            body = s.cipher.open(h.seq, data[:wire.HEADER_LEN], data[wire.HEADER_LEN:])
+        except AuthError:
+            st.drops["auth"] += 1
+            return None
+        s.window.update(h.seq)
+        s.last_seen = now
+        if fresh:
+            sessions.admit(s)
+        return s, h, body
+
+    def _deliver(self, sid, h, body, size, addr, now):
+        """A data fragment of the confirmed session: reassemble, police, decode, hand over."""
         topic = self._in.get(h.topic_id)
         if topic is None:
-            st.drops["unknown_topic"] += 1
+            self.stats.drops["unknown_topic"] += 1
             return
-        tc = st.topics[h.topic_id]
+        tc = self.stats.topics[h.topic_id]
         number = h.seq - h.frag_index
         latest = self._latest[h.topic_id]
         if latest.is_stale(number):
             tc.drops["stale"] += 1
             return
         tc.packets += 1
-        tc.bytes += n
+        tc.bytes += size
+        payload = body
         if h.frag_count > 1:
             payload = self.reasm.add((sid, number), h.topic_id, h.frag_index, h.frag_count, body, now)
             if payload is None:
@@ -298,20 +276,12 @@ class Endpoint:
             if latest.is_stale(number):   # a newer message completed first
                 tc.drops["stale"] += 1
                 return
-        else:
-            payload = body
         if not self._limit[h.topic_id].allow(now):
             tc.drops["rate_limit"] += 1
             return
-        codec = self.codecs.get(h.topic_id)
-        if codec is None:
-            obj = payload
-        else:
-            try:
-                obj = codec.decode(payload)
-            except Exception:  # genpy raises several types for malformed buffers
-                tc.drops["decode"] += 1
-                return
+        obj = self._decode(h.topic_id, payload, tc)
+        if obj is _UNDECODABLE:
+            return
         latest.delivered(number)
         try:
             published = self.handler(topic, obj, payload, Delivery(sid, number, h.time_ns, addr))
@@ -321,6 +291,17 @@ class Endpoint:
             return
         if published is not False:
             tc.messages += 1
+
+    def _decode(self, topic_id, payload, counters):
+        """The message object (the raw bytes without a codec); _UNDECODABLE after a counted drop."""
+        codec = self.codecs.get(topic_id)
+        if codec is None:
+            return payload
+        try:
+            return codec.decode(payload)
+        except Exception:  # genpy raises several types for malformed buffers
+            counters.drops["decode"] += 1
+            return _UNDECODABLE
 
     def _on_control(self, s, h, body, addr, now):
         st = self.stats
@@ -388,7 +369,7 @@ class Endpoint:
             last = self._last_rebind if self.peer_last_seen is None else max(self.peer_last_seen, self._last_rebind)
             if self.cfg.rebind_after > 0 and self.cfg.listen[1] == 0 and now - last > self.cfg.rebind_after:
                 try:
-                    self.peer_addr, _ = self._resolve(self.cfg.peer)   # the edge may have moved too
+                    self.peer_addr, _ = udp.resolve(self.cfg.peer)   # the edge may have moved too
                 except OSError as e:
                     self.log.warning("tunnel: cannot resolve the peer %s: %s", self.cfg.peer[0], e)
                 self.rebind()

@@ -19,8 +19,11 @@ the input u = (F, phi_d, theta_d) that produces  T = a + [0, 0, g]  is
 F = m |T|, theta_d = atan2(T_x, T_z), phi_d = atan2(-T_y, sqrt(T_x^2 + T_z^2)), with m taken as
 the estimated hover thrust / g.
 """
+import dataclasses
 import math
 from dataclasses import dataclass
+
+from paced5g_msgs.params import Params
 
 HOLD = "hold"
 DESCEND = "descend"
@@ -29,7 +32,9 @@ CUT = "cut"
 
 
 @dataclass
-class FailsafeParams:
+class FailsafeParams(Params):
+    SECTION = "failsafe"
+
     enabled: bool = True
     odometry_topic: str = "uav/odometry"   # the drone's own odometry ('out' topic of the onboard endpoint)
     timeout: float = 0.25        # [s] without an edge command before taking over (firmware levels at 0.5 s)
@@ -52,25 +57,33 @@ class FailsafeParams:
     hover_tau: float = 1.0       # [s] time constant of the hover-thrust estimate from edge commands
 
     @classmethod
-    def from_dict(cls, d):
-        d = dict(d or {})
-        unknown = sorted(set(d) - set(cls.__dataclass_fields__))
-        if unknown:
-            raise ValueError("unknown failsafe parameters: %s" % ", ".join(unknown))
-        p = cls(**d)
-        for k in cls.__dataclass_fields__:
-            if k not in ("enabled", "odometry_topic"):
-                setattr(p, k, float(getattr(p, k)))
-        if not isinstance(p.enabled, bool):
-            raise ValueError("failsafe.enabled must be true or false")
-        if min(p.timeout, p.rate, p.descent_rate, p.mass, p.gravity, p.odom_timeout, p.hover_tau) <= 0:
+    def from_dict(cls, d=None, section=None):
+        """As :meth:`Params.from_dict`; a number may also come as its decimal string ("0.3"), as
+        this reader has always taken it (``rosparam set`` of a quoted value gives one)."""
+        if isinstance(d, dict):
+            numbers = {f.name for f in dataclasses.fields(cls) if isinstance(f.default, float)}
+            d = {k: _number(v) if k in numbers else v for k, v in d.items()}
+        return super().from_dict(d, section)
+
+    def check(self):
+        if min(self.timeout, self.rate, self.descent_rate, self.mass, self.gravity, self.odom_timeout,
+               self.hover_tau) <= 0:
             raise ValueError("failsafe: timeout, rate, descent_rate, mass, gravity, odom_timeout, hover_tau "
                              "must be positive")
-        return p
 
     @property
     def hover_thrust(self):
         return self.mass * self.gravity
+
+
+def _number(v):
+    """float(v) for a numeric string, anything else unchanged (the cast then names what is wrong)."""
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            pass
+    return v
 
 
 class LinkLossFailsafe:

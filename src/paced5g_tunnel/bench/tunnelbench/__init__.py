@@ -1,0 +1,1 @@
+"""The pieces of bench_tunnel.py, by concern (see its docstring)."""
