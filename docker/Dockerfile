@@ -37,10 +37,11 @@ COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
 RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_control;paced5g_tunnel"
 # The optimizer's compiled solver, built once here so that the optimizer pod is ready in
 # seconds instead of compiling at start, from the same parameter files the ConfigMap ships
-# (the cache key covers them). Needs the precompile entry point of paced5g_control.solver_cache.
+# (the cache key covers them). Needs the precompile entry point paced5g_control.solver_build.
 RUN source /opt/paced5g/install/setup.bash \
- && python3 -m paced5g_control.solver_cache --build /opt/paced5g/solver-cache \
+ && python3 -m paced5g_control.solver_build --build /opt/paced5g/solver-cache \
       /opt/paced5g/install/share/paced5g_control/config/model.yaml \
+      /opt/paced5g/install/share/paced5g_control/config/nmpc.yaml \
       /opt/paced5g/install/share/paced5g_control/config/optimizer.yaml
 
 FROM deps AS build-onboard
@@ -48,18 +49,14 @@ COPY src/ src/
 COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
 RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_tunnel;paced5g_sim"
 
-# ---- runtime: the base image, run-time dependencies only, the install space, a plain user ----
+# ---- runtime: the base image, a plain user, the entrypoints; each image then installs the
+# run-time dependencies of its own packages only (the same list its build stage whitelists) ----
 FROM ${BASE_IMAGE} AS runtime
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 ENV DEBIAN_FRONTEND=noninteractive
 COPY docker/install_deps.sh /opt/paced5g/docker/install_deps.sh
 COPY docker/rosdep/ /opt/paced5g/docker/rosdep/
-COPY src/paced5g_msgs/package.xml /tmp/pkgs/paced5g_msgs/package.xml
-COPY src/paced5g_control/package.xml /tmp/pkgs/paced5g_control/package.xml
-COPY src/paced5g_tunnel/package.xml /tmp/pkgs/paced5g_tunnel/package.xml
-COPY src/paced5g_sim/package.xml /tmp/pkgs/paced5g_sim/package.xml
-RUN /opt/paced5g/docker/install_deps.sh exec /tmp/pkgs && rm -rf /tmp/pkgs \
- && useradd --uid 10001 --user-group --create-home --shell /usr/sbin/nologin paced5g
+RUN useradd --uid 10001 --user-group --create-home --shell /usr/sbin/nologin paced5g
 COPY docker/ros_entrypoint.sh /ros_entrypoint.sh
 COPY docker/pod_entrypoint.sh /usr/local/bin/paced5g-pod
 COPY docker/paced5g_probe.py /usr/local/bin/paced5g-probe
@@ -72,6 +69,10 @@ ENTRYPOINT ["/ros_entrypoint.sh"]
 CMD ["bash"]
 
 FROM runtime AS edge
+COPY src/paced5g_msgs/package.xml /tmp/pkgs/paced5g_msgs/package.xml
+COPY src/paced5g_control/package.xml /tmp/pkgs/paced5g_control/package.xml
+COPY src/paced5g_tunnel/package.xml /tmp/pkgs/paced5g_tunnel/package.xml
+RUN /opt/paced5g/docker/install_deps.sh exec /tmp/pkgs && rm -rf /tmp/pkgs
 COPY --from=build-edge /opt/paced5g/venv /opt/paced5g/venv
 COPY --from=build-edge /opt/paced5g/install /opt/paced5g/install
 COPY --from=build-edge /opt/paced5g/solver-cache /opt/paced5g/solver-cache
@@ -82,6 +83,14 @@ USER 10001:10001
 CMD ["roscore", "-p", "11311"]
 
 FROM runtime AS onboard
+COPY src/paced5g_msgs/package.xml /tmp/pkgs/paced5g_msgs/package.xml
+COPY src/paced5g_tunnel/package.xml /tmp/pkgs/paced5g_tunnel/package.xml
+COPY src/paced5g_sim/package.xml /tmp/pkgs/paced5g_sim/package.xml
+# Not the keys of paced5g_sim's test bench (closed loop, mission runner, report; its package.xml
+# groups them): the drone runs the tunnel and the simulator only.
+RUN /opt/paced5g/docker/install_deps.sh --skip-keys "paced5g_control catkin rosbag python3-matplotlib" \
+      exec /tmp/pkgs \
+ && rm -rf /tmp/pkgs
 COPY --from=build-onboard /opt/paced5g/venv /opt/paced5g/venv
 COPY --from=build-onboard /opt/paced5g/install /opt/paced5g/install
 USER 10001:10001

@@ -6,9 +6,10 @@
 #   debian:bookworm              Debian's own ROS 1 packages: python3-rosdep2 ships their rosdep
 #                                map (debian.yaml); docker/rosdep/ adds the python3-* keys and an
 #                                empty rosdistro index, so resolution needs no network at all.
-#   paced5g-install-deps [--simulate] build|exec PATH...
+#   paced5g-install-deps [--simulate] [--skip-keys "KEY..."] build|exec PATH...
 # build: build, buildtool and exec dependencies (for catkin_make); exec: run-time only.
 # --simulate: print what would be installed and change nothing (the deploy tests use it).
+# --skip-keys: rosdep keys of those packages not to install (the onboard image: the test bench's).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROSDEP_DIR="${PACED5G_ROSDEP_DIR:-$HERE/rosdep}"
@@ -17,8 +18,15 @@ ROSDEP_DIR="${PACED5G_ROSDEP_DIR:-$HERE/rosdep}"
 EXTRA_KEYS="roslaunch rosmaster rosout rosparam"
 
 simulate=""
-if [ "${1:-}" = "--simulate" ]; then simulate=1; shift; fi
-mode="${1:?usage: paced5g-install-deps [--simulate] build|exec PATH...}"; shift
+skip=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --simulate) simulate=1; shift ;;
+    --skip-keys) skip=(--skip-keys "${2:?--skip-keys needs a list}"); shift 2 ;;
+    *) break ;;
+  esac
+done
+mode="${1:?usage: paced5g-install-deps [--simulate] [--skip-keys \"KEY...\"] build|exec PATH...}"; shift
 [ $# -ge 1 ] || { echo "paced5g-install-deps: no PATH given" >&2; exit 2; }
 case "$mode" in
   build) types=(--dependency-types buildtool --dependency-types build --dependency-types build_export
@@ -56,7 +64,7 @@ fi
 
 sim_flag=()
 [ -z "$simulate" ] || sim_flag=(--simulate --reinstall)
-rosdep install --from-paths "$@" --ignore-src -y "${distro[@]}" "${types[@]}" "${sim_flag[@]}"
+rosdep install --from-paths "$@" --ignore-src -y "${distro[@]}" "${types[@]}" "${sim_flag[@]}" "${skip[@]}"
 # shellcheck disable=SC2086
 extra="$(rosdep resolve "${distro[@]}" $EXTRA_KEYS | grep -v '^#' | tr '\n' ' ')"
 # python3-venv: the image's venv (PyPI pins over the system's ROS, as scripts/setup.sh does).

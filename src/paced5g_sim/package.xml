@@ -15,13 +15,16 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>paced5g_tunnel</exec_depend>
-  <!-- the ROS-free closed loop drives the edge's own core modules -->
-  <exec_depend>paced5g_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rospkg</exec_depend>
-  <!-- the mission runner and the bag report -->
   <exec_depend>roslaunch</exec_depend>
+  <!-- The test bench on a workstation, not the drone: the ROS-free closed loop (drives the edge's
+       core modules), the mission runner (finds nodes as rosrun does, records bags) and the report
+       (reads bags, draws figures). The onboard image skips exactly these keys when it installs
+       its run-time dependencies (docker/Dockerfile; tests/deploy/test_dockerfile.py checks it). -->
+  <exec_depend>paced5g_control</exec_depend>
+  <exec_depend>catkin</exec_depend>
   <exec_depend>rosbag</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>rostest</test_depend>

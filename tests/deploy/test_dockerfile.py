@@ -1,10 +1,12 @@
 """Static checks of docker/Dockerfile (no Docker engine here): it parses, what it copies exists,
 and every program the manifests run is in the image, coming from this checkout."""
+import ast
 import json
 import os
 import re
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 
 import manifests as m
 import pytest
@@ -156,7 +158,7 @@ def test_pip_runtime_names_are_pinned_in_requirements():
 
 
 def test_solver_cache_step_names_an_existing_module():
-    step = [s for s in _run_steps("build-edge") if "solver_cache" in s]
+    step = [s for s in _run_steps("build-edge") if "--build /opt/paced5g/solver-cache" in s]
     assert len(step) == 1
     module = re.search(r"python3 -m ([\w.]+)", step[0]).group(1)
     path = os.path.join(m.ROOT, "src", module.split(".")[0], "src", *module.split(".")) + ".py"
@@ -166,17 +168,105 @@ def test_solver_cache_step_names_an_existing_module():
         assert os.path.exists(os.path.join(m.ROOT, "src", cfg[0], "config", cfg[1])), cfg
 
 
+def _image_packages(image):
+    """The catkin packages an image holds: its build stage's whitelist."""
+    step = [s for s in _run_steps("build-" + image) if "catkin_install.sh" in s][0]
+    return set(re.search(r'"([^"]+)"', step).group(1).split(";"))
+
+
+def _install_step(image):
+    (step,) = [s for s in _run_steps(image) if "install_deps.sh" in s and " exec /tmp/pkgs" in s]
+    return step
+
+
+def _skipped_keys(image):
+    found = re.search(r'--skip-keys "([^"]*)"', _install_step(image))
+    return set(found.group(1).split()) if found else set()
+
+
+def test_each_image_installs_the_run_time_dependencies_of_its_own_packages_only():
+    assert not [s for s in _run_steps("runtime") if "install_deps.sh" in s], "the shared stage installs for both images"
+    for image in ("edge", "onboard"):
+        manifests = {dest.split("/")[-2] for st, _s, dest, frm in m.copies()
+                     if st == image and frm is None and dest.startswith("/tmp/pkgs/")}
+        assert manifests == _image_packages(image), image
+        _install_step(image)
+    assert not _skipped_keys("edge")
+
+
+def _python_imports(path):
+    with open(path, encoding="utf-8") as f:
+        tree = ast.parse(f.read(), path)
+    for node in ast.walk(tree):  # function-local imports too
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+            yield from ("%s.%s" % (node.module, a.name) for a in node.names)
+
+
+def _reachable_imports(files):
+    """Top-level names of every module imported from ``files``, following the workspace's own
+    modules (src/<pkg>/src/<pkg>/...) transitively."""
+    todo, seen, tops = list(files), set(), set()
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        for mod in _python_imports(path):
+            parts = mod.split(".")
+            tops.add(parts[0])
+            base = os.path.join(m.ROOT, "src", parts[0], "src", *parts)
+            todo += [p for p in (base + ".py", os.path.join(base, "__init__.py")) if os.path.isfile(p)]
+            if len(parts) > 1:  # importing a submodule runs its package's __init__ first
+                init = os.path.join(os.path.dirname(base), "__init__.py")
+                todo += [init] if os.path.isfile(init) else []
+    return tops
+
+
+# rosdep keys whose Python module has another name
+KEY_MODULES = {"python3-matplotlib": "matplotlib", "python3-yaml": "yaml", "python3-numpy": "numpy"}
+
+
+def test_the_onboard_image_leaves_the_test_bench_dependencies_out():
+    """The onboard image skips the report's and the mission's keys, each a dependency the drone
+    does not run: no node of the image's packages reaches its module."""
+    skipped = _skipped_keys("onboard")
+    assert {"rosbag", "python3-matplotlib", "paced5g_control"} <= skipped
+    declared = set()
+    for pkg in _image_packages("onboard"):
+        root = ET.parse(os.path.join(m.ROOT, "src", pkg, "package.xml")).getroot()
+        declared |= {e.text.strip() for k in ("depend", "exec_depend") for e in root.findall(k)}
+    assert skipped <= declared, "skipped keys nobody declares: %s" % sorted(skipped - declared)
+    nodes = [os.path.join(m.ROOT, "src", pkg, "nodes", exe) for pkg in _image_packages("onboard")
+             for exe in _cmake_programs(pkg)]
+    used = _reachable_imports(nodes)
+    assert nodes and "rospy" in used
+    needed = {k for k in skipped if KEY_MODULES.get(k, k) in used}
+    assert not needed, "the drone's nodes import what the onboard image skips: %s" % sorted(needed)
+
+
+def _simulate_install(mode, path, skip=()):
+    """The system packages install_deps.sh would install (``--simulate``) for the catkin packages under path."""
+    flags = ["--skip-keys", " ".join(sorted(skip))] if skip else []
+    res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "install_deps.sh"), "--simulate"] + flags + [mode, path],
+                         cwd=m.ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout
+    pkgs = set(re.findall(r"apt-get install -y (\S+)", res.stdout))
+    return pkgs | set(re.search(r"^apt-get install (.*)$", res.stdout, re.M).group(1).split())
+
+
+debian12 = pytest.mark.skipif(
+    not os.path.exists("/usr/share/python3-rosdep2/debian.yaml") or os.path.exists("/opt/ros/noetic"),
+    reason="needs Debian 12 with python3-rosdep2 (the debian:bookworm image path)")
+
+
 @needs_ros_env
-@pytest.mark.skipif(not os.path.exists("/usr/share/python3-rosdep2/debian.yaml") or os.path.exists("/opt/ros/noetic"),
-                    reason="needs Debian 12 with python3-rosdep2 (the debian:bookworm image path)")
+@debian12
 def test_rosdep_resolves_every_key_on_debian12():
     for mode in ("build", "exec"):
-        res = subprocess.run(["bash", os.path.join(m.ROOT, "docker", "install_deps.sh"), "--simulate", mode, "src"],
-                             cwd=m.ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             timeout=120)
-        assert res.returncode == 0, res.stdout
-        pkgs = set(re.findall(r"apt-get install -y (\S+)", res.stdout))
-        pkgs |= set(re.search(r"^apt-get install (.*)$", res.stdout, re.M).group(1).split())
+        pkgs = _simulate_install(mode, "src")
         assert {"python3-rospy", "python3-numpy", "python3-rosmaster", "rosout"} <= pkgs, sorted(pkgs)
         if mode == "build":
             assert {"catkin", "ros-message-generation"} <= pkgs
@@ -185,6 +275,20 @@ def test_rosdep_resolves_every_key_on_debian12():
         candidates = dict(re.findall(r"^(\S+):\n\s+Installed: .*\n\s+Candidate: (\S+)", policy, re.M))
         unknown = [p for p in sorted(pkgs) if candidates.get(p, "(none)") == "(none)"]
         assert not unknown, "no such Debian 12 package: %s" % unknown
+
+
+@needs_ros_env
+@debian12
+def test_rosdep_installs_no_report_package_into_the_onboard_image(tmp_path):
+    """What the onboard stage's RUN does: only its packages' manifests, its keys skipped."""
+    for pkg in _image_packages("onboard"):
+        (tmp_path / pkg).mkdir()
+        shutil.copy(os.path.join(m.ROOT, "src", pkg, "package.xml"), str(tmp_path / pkg / "package.xml"))
+    onboard = _simulate_install("exec", str(tmp_path), skip=_skipped_keys("onboard"))
+    assert {"python3-rospy", "python3-numpy", "python3-roslaunch"} <= onboard, sorted(onboard)
+    assert not onboard & {"python3-matplotlib", "python3-rosbag", "rosbag", "python3-catkin", "catkin"}, sorted(onboard)
+    workstation = _simulate_install("exec", "src")
+    assert {"python3-matplotlib", "python3-rosbag"} <= workstation, sorted(workstation)
 
 
 @needs_ros_env

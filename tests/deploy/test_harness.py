@@ -1,13 +1,16 @@
 """The manifests wire up: the rendered pods, run as processes in their own network namespaces,
-find the master and each other exactly as configured (tests/deploy/netns_harness.py)."""
+find the master and each other exactly as configured (tests/deploy/netns_harness.py describes
+the harness: cluster.py, proofs.py, netns_flight.py)."""
 import errno
 import glob
 import os
 import shutil
 import subprocess
 
+import cluster
 import manifests as m
-import netns_harness as nh
+import netns_flight
+import proofs
 import pytest
 
 if m.kubectl() is None:
@@ -32,11 +35,11 @@ def objs():
 @pytest.fixture(scope="module")
 def wired(objs, tmp_path_factory):
     """One bring-up shared by the wiring checks: (harness, report), torn down after the module."""
-    h = nh.Harness(objs, workdir=str(tmp_path_factory.mktemp("pods")), devel=nh.find_devel(),
-                   secrets=nh.new_tunnel_secret())
+    h = cluster.Harness(objs, workdir=str(tmp_path_factory.mktemp("pods")), devel=cluster.find_devel(),
+                   secrets=cluster.new_tunnel_secret())
     report = {}
     with h:
-        nh.prove_wiring(h, report)
+        proofs.prove_wiring(h, report)
         yield h, report
     assert not _leftovers(h.prefix + "-"), "namespaces or /etc/netns entries left behind"
 
@@ -66,7 +69,7 @@ def test_every_pod_that_can_run_is_ready_and_registered_at_its_own_address(wired
 
 def test_a_topic_crosses_pods_over_tcpros(wired):
     h, report = wired
-    got = nh.prove_topic_between_pods(h, report)
+    got = proofs.prove_topic_between_pods(h, report)
     assert got["type"] == "paced5g_msgs/ReferenceHorizon" and got["bytes"] > 1000
 
 
@@ -83,7 +86,7 @@ def test_liveness_fails_when_the_node_process_is_gone(wired):
 
 def test_master_restart_fails_liveness_and_container_restarts_recover(wired):
     h, report = wired
-    nh.prove_master_restart_recovery(h, report)
+    proofs.prove_master_restart_recovery(h, report)
     graph = h.graph()
     for name in report["restart_recovery"]:
         node = "/" + m.pod_invocation(h.pods[name].container)[2]
@@ -105,7 +108,7 @@ def test_the_drone_side_reaches_the_edge_only_through_the_link(wired):
 
 
 def test_cleanup_on_failure(objs, tmp_path):
-    h = nh.Harness(objs, workdir=str(tmp_path), devel=nh.find_devel(), secrets=nh.new_tunnel_secret())
+    h = cluster.Harness(objs, workdir=str(tmp_path), devel=cluster.find_devel(), secrets=cluster.new_tunnel_secret())
     with pytest.raises(RuntimeError, match="boom"):
         with h:
             h.create_pods(only={"ros-master"})
@@ -119,16 +122,16 @@ def test_cleanup_on_failure(objs, tmp_path):
 
 
 def test_closed_loop_flies_scenario1_through_the_pods(objs, tmp_path):
-    missing = nh.flight_missing(nh.find_devel(), objs)
+    missing = netns_flight.flight_missing(cluster.find_devel(), objs)
     if missing:
         pytest.skip("the closed-loop flight needs what the project does not have yet: %s" % ", ".join(missing))
     report = {}
-    with nh.Harness(objs, workdir=str(tmp_path), devel=nh.find_devel(), secrets=nh.new_tunnel_secret()) as h:
-        nh.prove_wiring(h, report)
-        nh.fly_scenario1(h, report)
+    with cluster.Harness(objs, workdir=str(tmp_path), devel=cluster.find_devel(), secrets=cluster.new_tunnel_secret()) as h:
+        proofs.prove_wiring(h, report)
+        netns_flight.fly_scenario1(h, report)
     print("netns flight:", {k: report[k] for k in ("tracking", "estimation_rms_euc", "delay", "command_rate")})
     assert report["first_command"]["publisher"] == "/udp_tunnel"
     assert report["command_rate"]["edge"]["mean"] > 25.0, report["command_rate"]  # the MPC runs at 30 Hz
     assert report["delay"]["link"]["closed_loop"] > 0.02, "the commands went through the emulated link"
     assert report["estimation_rms_euc"] is not None
-    assert report["tracking_rms_euc"] <= nh.TRACKING_RMS_BOUND, report["tracking"]
+    assert report["tracking_rms_euc"] <= netns_flight.TRACKING_RMS_BOUND, report["tracking"]

@@ -8,8 +8,10 @@ import sys
 import xmlrpc.client
 
 import manifests as m
-import procs
 import pytest
+import yaml
+
+from paced5g_sim.mission import procs
 
 pytest.importorskip("rospy", reason="needs ROS (roscore and a rospy node)")
 if shutil.which("roscore") is None:
@@ -53,8 +55,9 @@ def test_probe_detects_unknown_nodes_and_a_restarted_master(ros_env, tmp_path):
         assert _probe(env, "master", "--wait", "30") == 0
         assert _probe(env, "node", "/trajectory_generator") == 1, "unknown node must fail"
 
+        params = os.path.join(m.ROOT, "src/paced5g_control/config/trajectory.yaml")
         node = procs.start([os.path.join(DOCKER, "ros_entrypoint.sh"), os.path.join(DOCKER, "pod_entrypoint.sh"),
-                            "--params", os.path.join(m.ROOT, "src/paced5g_control/config/trajectory.yaml"),
+                            "--params", params,
                             "paced5g_control", "trajectory_generator"], env, str(tmp_path / "node.log"))
         running.append(node)
         assert procs.wait_until(lambda: _probe(env, "node", "/trajectory_generator", "--publishes", "/reference") == 0,
@@ -65,9 +68,10 @@ def test_probe_detects_unknown_nodes_and_a_restarted_master(ros_env, tmp_path):
         assert _probe(env, "node", "/trajectory_generator", "--serves", "/optimizer/solve") == 1
         assert _probe(dict(env, ROS_IP="10.213.255.1"), "node", "/trajectory_generator") == 1, "another pod's IP"
         # paced5g-pod loaded the node's parameters at the root, as the launch file does
-        got = subprocess.run(["rosparam", "get", "/trajectory_generator/rate"], env=env, stdout=subprocess.PIPE,
-                             text=True, timeout=30).stdout.strip()
-        assert float(got) == 30.0
+        got = subprocess.run(["rosparam", "get", "/trajectory_generator/extra_points"], env=env,
+                             stdout=subprocess.PIPE, text=True, timeout=30).stdout.strip()
+        with open(params) as f:
+            assert int(got) == yaml.safe_load(f)["trajectory_generator"]["extra_points"]
 
         procs.stop(running.pop(0))  # the master goes away
         assert _probe(env, "node", "/trajectory_generator") == 1

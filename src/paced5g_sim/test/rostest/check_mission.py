@@ -2,7 +2,7 @@
 """rostest: the whole loop flies over the emulated 5G link, and the bags say how well.
 
 rostest's master is the edge graph's; this node starts the rest of a run (onboard master,
-onboard launch, link emulator, edge launch, recorders) through paced5g_sim.mission, once per
+onboard launch, link emulator, edge launch, recorders) through paced5g_sim.mission.run, once per
 entry of ~runs, and then checks the recorded bags with the report's metric functions. The
 bounds are parameters of the .test file, so they are visible where the test is declared.
 """
@@ -17,10 +17,9 @@ import rospy
 import rostest
 
 from paced5g_msgs.msg import ControlStamped, DelayEstimate
-from paced5g_sim import mission, report_run
+from paced5g_sim import mission
+from paced5g_sim.report import metrics as report
 from paced5g_tunnel.keyfile import write_key_file
-
-LAP = 2 * 3.141592653589793 * 1.0 / 0.5  # fast circle: 1 m at 0.5 m/s [s]
 
 
 class Recorder:
@@ -61,7 +60,9 @@ class MissionTest(unittest.TestCase):
         cls.rec = Recorder()
         hold = float(cls.p.get("hold", 4.0))
         for spec_d in cls.p["runs"]:
-            spec = mission.RunSpec(**dict(dict(duration=hold + 2.0 + LAP + 1.0, hold=hold), **spec_d))
+            spec = mission.RunSpec(**dict(dict(hold=hold), **spec_d))
+            lap = mission.lap_time(spec.shape)  # the shipped trajectory's, e.g. fast circle 1 m at 0.5 m/s
+            spec.duration = spec.duration or hold + 2.0 + lap + 1.0
             d = os.path.join(cls.out, spec.name)
             record = bool(spec_d.get("compensation", True))
             cls.rec.recording = False
@@ -71,9 +72,9 @@ class MissionTest(unittest.TestCase):
 
             mission.run(spec, d, key, log=rospy.loginfo, edge_master=os.environ["ROS_MASTER_URI"], on_live=live)
             cls.rec.recording = False
-            run = report_run.load_run(d)
+            run = report.load_run(d)
             start = run.hold_end() + 2.0
-            cls.runs[spec.name] = (run, (start, start + LAP), spec)
+            cls.runs[spec.name] = (run, (start, start + lap), spec)
 
     @classmethod
     def tearDownClass(cls):
@@ -90,14 +91,14 @@ class MissionTest(unittest.TestCase):
 
     def test_tracking_with_estimator(self):
         run, window, _ = self._run(True)
-        rms = report_run.tracking_rms(run, window)
+        rms = report.tracking_rms(run, window)
         rospy.loginfo("tracking RMS with estimator: %s", rms)
         self.assertLessEqual(rms["euc"], float(self.p["max_rms_estimator"]))
 
     def test_without_estimator_is_worse(self):
-        with_est = report_run.tracking_rms(self._run(True)[0], self._run(True)[1])["euc"]
+        with_est = report.tracking_rms(self._run(True)[0], self._run(True)[1])["euc"]
         run, window, _ = self._run(False)
-        without = report_run.tracking_rms(run, window)["euc"]
+        without = report.tracking_rms(run, window)["euc"]
         rospy.loginfo("tracking RMS without estimator: %.4f m (with: %.4f m)", without, with_est)
         self.assertGreaterEqual(without, float(self.p["min_ratio_without"]) * with_est)
 
@@ -106,7 +107,7 @@ class MissionTest(unittest.TestCase):
         edge's own share (command stamp, taken before the solve, to the command on the edge
         graph: the paper's d3), measured independently of the estimator from the edge bag."""
         run, window, _ = self._run(True)
-        d = report_run.delay_summary(run, window)
+        d = report.delay_summary(run, window)
         self.assertIn("closed_loop_truth", d, "link emulator's true mean or the edge bag's commands missing")
         rospy.loginfo("tau_hat %.1f ms; true closed loop %.1f ms = link %.1f ms + edge share %.1f ms",
                       1e3 * d["tau_hat_final"], 1e3 * d["closed_loop_truth"], 1e3 * d["link"]["closed_loop"],
@@ -116,7 +117,7 @@ class MissionTest(unittest.TestCase):
 
     def test_throws_avoided(self):
         run, _, _ = self._run(True, "scenario2")
-        d_min, per = report_run.obstacle_min_distance(run)
+        d_min, per = report.obstacle_min_distance(run)
         rospy.loginfo("throws: %s", per)
         self.assertEqual(len(per), int(self.p.get("throws", 2)))
         r_d = run.radii[1]  # the NMPC's obstacle radius, as the mission recorded it (optimizer.yaml)
@@ -127,7 +128,7 @@ class MissionTest(unittest.TestCase):
 
     def test_back_on_reference_after_each_throw(self):
         run, _, _ = self._run(True, "scenario2")
-        rec = report_run.recovery_time(run, tol=float(self.p["recovery_tol"]))
+        rec = report.recovery_time(run, tol=float(self.p["recovery_tol"]))
         rospy.loginfo("recovery times after the throws: %s s", rec)
         self.assertEqual(len(rec), int(self.p.get("throws", 2)))
         for r in rec:

@@ -1,0 +1,131 @@
+"""One simulated PACED-5G run on one machine: two ROS graphs joined only by the link emulator.
+
+Edge graph (own master): control nodes + edge tunnel endpoint (paced5g_control's edge.launch).
+Onboard graph (own master): onboard tunnel endpoint + Crazyflie simulator (paced5g_sim's
+onboard.launch). Between them: the link emulator, a plain UDP relay. Each graph is recorded to
+its own bag; the run directory then holds everything the report needs: ``edge.bag``,
+``onboard.bag``, ``link.json``, ``run.yaml`` and ``logs/``.
+
+This module only orchestrates processes (through paced5g_sim.mission.flight); no ROS import,
+so it runs from any Python of the sourced workspace.
+"""
+import math
+import os
+import socket
+import xmlrpc.client
+from dataclasses import asdict, dataclass, field
+
+from paced5g_sim.mission.flight import Flight, Site
+from paced5g_sim.mission.procs import ProcessGroup, free_port, wait_for
+
+OPEN_LAP = 20.0  # [s] "one lap" of a shape that does not repeat (hover, waypoints)
+
+
+@dataclass
+class RunSpec:
+    """What one run flies. Names match the launch files' arguments."""
+
+    name: str
+    scenario: str = "scenario1"        # paced5g_sim/config/scenarios/<scenario>.yaml
+    compensation: bool = True           # False: the paper's "without estimator"
+    predictor: str = "rollout"          # rollout | paper
+    link_profile: str = "default"       # paced5g_sim/config/link_profiles/<profile>.yaml
+    solver: str = ""                    # "" = optimizer.yaml's default
+    shape: str = "fast_circle"
+    hold: float = 4.0                   # take-off hold before the shape starts [s]
+    duration: float = 0.0               # flight time after the loop is live [s]; 0 = hold + one lap + 2 s
+    seed: int = 1
+    extra_edge_args: dict = field(default_factory=dict)
+    extra_onboard_args: dict = field(default_factory=dict)
+
+    def flight_time(self):
+        if self.duration > 0:
+            return self.duration
+        return self.hold + lap_time(self.shape) + 2.0
+
+
+def control_config():
+    """paced5g_control's shipped configuration, typed (the one reader of its files)."""
+    from paced5g_control.params import shipped
+
+    return shipped()
+
+
+def lap_time(shape, config=None):
+    """Seconds of one lap of ``shape`` as the shipped trajectory generator flies it
+    (2 pi / w of a circle or figure eight; OPEN_LAP for a shape that does not repeat)."""
+    from paced5g_control.trajectory import make_shape
+
+    traj = (config or control_config()).trajectory_generator
+    w = getattr(make_shape(dict(asdict(traj), shape=shape, hold=0.0)), "w", None)
+    return 2.0 * math.pi / w if w else OPEN_LAP
+
+
+def _master_online(uri):
+    try:
+        code, _, _ = xmlrpc.client.ServerProxy(uri).getPid("/paced5g_mission")
+        return code == 1
+    except OSError:
+        return False
+
+
+def _start_masters(fl, sites, uris, own_edge):
+    """roscore per graph (the edge's only if we own it); returns once both answer."""
+    for graph in ("edge", "onboard"):
+        if graph == "onboard" or own_edge:
+            fl.start("roscore_" + graph, sites[graph], ["roscore", "-p", uris[graph].rsplit(":", 1)[1]])
+    wait_for(lambda: all(_master_online(u) for u in uris.values()), 30, "the two ROS masters")
+
+
+def _sites(logs, uris):
+    base = dict(os.environ, ROS_IP="127.0.0.1", ROS_LOG_DIR=os.path.join(logs, "ros"), PYTHONUNBUFFERED="1")
+    base.pop("ROS_HOSTNAME", None)
+    return {"link": Site(base), "edge": Site(dict(base, ROS_MASTER_URI=uris["edge"])),
+            "onboard": Site(dict(base, ROS_MASTER_URI=uris["onboard"]))}
+
+
+def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None, on_live=None):
+    """Fly one run into ``run_dir``; returns the run.yaml dict. Raises on a failed start.
+
+    ``edge_master``: URI of a running master to use as the edge graph's (a rostest's);
+    by default both masters are started here. ``on_live`` is called once the loop is live.
+    """
+    logs = os.path.join(run_dir, "logs")
+    uris = {"edge": edge_master or "http://127.0.0.1:%d" % free_port(),
+            "onboard": "http://127.0.0.1:%d" % free_port()}
+    tunnel_port, link_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    sites = _sites(logs, uris)
+    nmpc = control_config().nmpc
+    meta = {"name": spec.name, "spec": asdict(spec), "edge_master": uris["edge"], "onboard_master": uris["onboard"],
+            "r_s": nmpc.r_s, "r_d": nmpc.r_d}
+    with ProcessGroup(logs) as pg:
+        fl = Flight(pg, run_dir, spec.name, log)
+        _start_masters(fl, sites, uris, own_edge=not edge_master)
+        fl.link(sites["link"], spec.link_profile, "127.0.0.1:%d" % link_port, "127.0.0.1:%d" % tunnel_port, spec.seed)
+        fl.record(sites["onboard"], "onboard")
+        fl.record(sites["edge"], "edge")
+        fl.onboard(sites["onboard"], spec.scenario, key_file, "127.0.0.1", link_port, spec.extra_onboard_args)
+        edge_args = dict(compensation=spec.compensation, predictor=spec.predictor, solver=spec.solver,
+                         shape=spec.shape, hold=spec.hold, key_file=key_file,
+                         tunnel_listen="127.0.0.1:%d" % tunnel_port)
+        edge_args.update(spec.extra_edge_args)
+        fl.edge(sites["edge"], edge_args)
+        took = fl.wait_live(live_timeout)
+        use0 = pg.usage()
+        log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, took, spec.flight_time()))
+        if on_live:
+            on_live()
+        fl.fly(spec.flight_time())
+        meta["resources"] = _resources(use0, pg.usage(), fl.meta["end_wall_time"] - fl.meta["live_wall_time"])
+        fl.close_bags()
+    return fl.write_run(meta)  # after the link emulator's exit: its final counters
+
+
+def _resources(before, after, seconds):
+    """Per process over the flight: CPU as % of one core, and peak RSS (since its start)."""
+    rows = []
+    for name in sorted(after):
+        cpu = after[name][0] - before.get(name, (0.0, 0.0))[0]
+        rows.append({"process": name, "cpu_percent": round(100.0 * cpu / max(seconds, 1e-9), 1),
+                     "rss_peak_mib": round(after[name][1], 1)})
+    return rows

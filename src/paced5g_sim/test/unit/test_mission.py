@@ -1,0 +1,136 @@
+"""The mission runner's pieces without ROS: the one process helper and the flight's bookkeeping."""
+import json
+import math
+import os
+import sys
+import threading
+import time
+
+import pytest
+import yaml
+
+from paced5g_sim import topics
+from paced5g_sim.mission import RunSpec, lap_time, procs
+from paced5g_sim.mission.flight import Flight, Site, launch_args
+
+# A leader that ignores nothing, a child that ignores SIGINT, and a grandchild in a session of
+# its own (as roslaunch starts its nodes): stop() must leave none of them.
+TREE = r"""
+import os, signal, subprocess, sys, time
+out = sys.argv[1]
+child = subprocess.Popen([sys.executable, "-c", "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(60)"])
+orphan = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], start_new_session=True)
+with open(out, "w") as f:
+    f.write("%d %d" % (child.pid, orphan.pid))
+time.sleep(60)
+"""
+
+
+def _alive(pid):
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_stop_leaves_no_descendant_behind(tmp_path):
+    pids = tmp_path / "pids"
+    p = procs.start([sys.executable, "-c", TREE, str(pids)], dict(os.environ), str(tmp_path / "tree.log"))
+    assert procs.wait_until(lambda: pids.exists() and pids.read_text(), 10.0, 0.05)
+    child, orphan = (int(x) for x in pids.read_text().split())
+    t0 = time.monotonic()
+    procs.stop(p, timeouts=(2.0, 1.0, 1.0))
+    assert time.monotonic() - t0 < 10.0
+    assert p.returncode is not None and not _alive(child) and not _alive(orphan)
+    procs.stop(p)  # stopping again is harmless
+
+
+def test_group_logs_dead_and_stop_all(tmp_path):
+    with procs.ProcessGroup(str(tmp_path / "logs")) as pg:
+        pg.start("quick", [sys.executable, "-c", "print('hello')"])
+        slow = pg.start("slow", [sys.executable, "-c", "import time; time.sleep(60)"])
+        assert procs.wait_until(lambda: pg.dead(), 10.0, 0.05) == [("quick", 0)]
+        assert "slow/" in " ".join(pg.usage())
+    assert slow.returncode is not None and not pg.procs
+    assert (tmp_path / "logs" / "quick.log").read_text().strip() == "hello"
+
+
+def test_waiting():
+    assert procs.wait_until(lambda: 0, 0.05, 0.01) == 0
+    with pytest.raises(TimeoutError, match="the thing"):
+        procs.wait_for(lambda: False, 0.05, "the thing", interval=0.01)
+    assert procs.free_port() > 0
+
+
+class FakeGroup:
+    log_dir = "logs"
+
+    def __init__(self):
+        self.started, self.stopped, self.ended = [], [], []
+
+    def start(self, name, argv, env):
+        self.started.append((name, argv, env))
+
+    def stop(self, name):
+        self.stopped.append(name)
+
+    def dead(self):
+        return self.ended
+
+
+def test_flight_commands_come_from_the_registry_and_the_site(tmp_path):
+    g = FakeGroup()
+    fl = Flight(g, str(tmp_path), "t")
+    site = Site({"A": "1"}, ("ip", "netns", "exec", "ns"))
+    fl.record(site, "edge")
+    fl.onboard(site, "scenario2", "/k", "10.0.0.1", 47100, {"driver": "crazyflie"})
+    (name, argv, env), (_, launch, _) = g.started
+    assert name == "rosbag_edge" and env == {"A": "1"} and argv[:4] == ["ip", "netns", "exec", "ns"]
+    assert argv[argv.index("-O") + 1] == str(tmp_path / "edge.bag")
+    assert argv[-len(topics.recorded("edge")):] == topics.recorded("edge")
+    assert "driver:=crazyflie" in launch and "scenario:=scenario2" in launch and "edge_port:=47100" in launch
+    assert launch_args({"a": True, "b": "", "c": 2}) == ["a:=true", "c:=2"]
+    fl.close_bags()
+    assert g.stopped == ["rosbag_edge"]
+
+
+def test_live_needs_commands_down_and_odometry_up(tmp_path):
+    g = FakeGroup()
+    fl = Flight(g, str(tmp_path), "t")
+    with pytest.raises(TimeoutError):
+        fl.wait_live(0.5)
+    stop = threading.Event()
+
+    def counters():  # the link emulator's stats file: 40 datagrams/s each way
+        t0 = time.monotonic()
+        while not stop.is_set():
+            n = int(40 * (time.monotonic() - t0))
+            with open(fl.stats_file, "w") as f:
+                json.dump({"up": {"delivered": n}, "down": {"delivered": n}}, f)
+            time.sleep(0.05)
+
+    writer = threading.Thread(target=counters)
+    writer.start()
+    try:
+        assert fl.wait_live(5.0) >= 1.0
+        g.ended.append(("onboard", 1))
+        with pytest.raises(RuntimeError, match="onboard"):
+            fl.fly(1.0)
+    finally:
+        stop.set()
+        writer.join()
+    g.ended.clear()
+    fl.fly(0.1)
+    meta = fl.write_run({"name": "t"})
+    on_disk = yaml.safe_load(open(os.path.join(str(tmp_path), "run.yaml")))
+    assert on_disk == meta and meta["link"]["up"]["delivered"] > 0 and meta["end_wall_time"] >= meta["live_wall_time"]
+
+
+def test_flight_time_is_hold_plus_a_lap_of_the_shipped_shape():
+    from paced5g_control.params import shipped
+
+    traj = shipped().trajectory_generator
+    assert lap_time("fast_circle") == pytest.approx(2 * math.pi * traj.radius / traj.speed)
+    assert RunSpec("x", hold=3.0).flight_time() == pytest.approx(3.0 + lap_time("fast_circle") + 2.0)
+    assert RunSpec("x", duration=7.0).flight_time() == 7.0
