@@ -17,6 +17,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rospkg</exec_depend>
+  <!-- edge.launch starts the edge tunnel endpoint beside the control nodes: a launch-time
+       dependency only (paced5g_control never imports paced5g_tunnel, tests/test_structure.py) -->
+  <exec_depend>paced5g_tunnel</exec_depend>
   <!-- casadi comes from PyPI (requirements.txt): it has no rosdep key on Debian 12 -->
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -230,9 +230,9 @@ def test_each_pod_loads_its_own_parameters(rendered, node):
 
 @pytest.mark.parametrize("node", ["trajectory_generator", "state_estimator", "mpc", "optimizer"])
 def test_each_control_pod_loads_exactly_the_files_its_node_reads(rendered, node):
-    """The sections a control node reads (paced5g_control.params.NODE_SECTIONS) decide its
+    """The sections a control node reads (paced5g_control.config_files.NODE_SECTIONS) decide its
     --params files: none missing (a silent default), none extra (a fact read by nobody)."""
-    params = pytest.importorskip("paced5g_control.params")
+    params = pytest.importorskip("paced5g_control.config_files")
     files = _loaded_by_pods(rendered["k8s/base"])[node]
     assert sorted(files) == sorted(params.node_files(node)), node
 

@@ -2,7 +2,7 @@
   <!-- The four control pods of the edge graph (paper Sec. III): trajectory_generator,
        state_estimator, optimizer, mpc. Parameters come from config/*.yaml, keyed by node name
        or by a shared section (uav_model, nmpc: Ts, N) and loaded at the launch root; which
-       sections each node reads is paced5g_control.params.NODE_SECTIONS. The args below
+       sections each node reads is paced5g_control.config_files.NODE_SECTIONS. The args below
        override single values when not empty. -->
   <arg name="predictor" default=""/>     <!-- rollout | paper | none (state_estimator/predictor) -->
   <arg name="compensation" default=""/>  <!-- true | false: false is the paper's "without estimator" -->

@@ -12,6 +12,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from paced5g_control import config_files as F
 from paced5g_control import params as P
 from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
 
@@ -32,22 +33,22 @@ DEFAULT_DIFFERS = {
 
 
 def _raw():
-    return P.raw_sections(CONFIG)
+    return F.raw_sections(CONFIG)
 
 
 def test_the_source_layout_is_what_config_dir_finds_without_ros(monkeypatch):
     monkeypatch.setitem(sys.modules, "rospkg", None)   # import rospkg raises ImportError
-    assert os.path.samefile(P.config_dir(), CONFIG)
+    assert os.path.samefile(F.config_dir(), CONFIG)
 
 
 def test_each_file_holds_exactly_its_section():
-    assert sorted(os.path.basename(f) for f in os.listdir(CONFIG) if f.endswith(".yaml")) == sorted(P.FILES.values())
-    assert set(_raw()) == set(P.SETS) == set(P.FILES)
+    assert sorted(os.path.basename(f) for f in os.listdir(CONFIG) if f.endswith(".yaml")) == sorted(F.FILES.values())
+    assert set(_raw()) == set(F.SETS) == set(F.FILES)
 
 
-@pytest.mark.parametrize("section", sorted(P.SETS))
+@pytest.mark.parametrize("section", sorted(F.SETS))
 def test_shipped_keys_are_exactly_the_fields(section):
-    cls = P.SETS[section]
+    cls = F.SETS[section]
     keys = set(_raw()[section])
     names = {f.name for f in dataclasses.fields(cls)}
     assert keys - names == SHIPPED_NOT_FIELDS.get(section, set()), "shipped keys that are no field"
@@ -59,13 +60,13 @@ def test_the_nested_delay_settings_are_all_shipped():
     assert keys == {f.name for f in dataclasses.fields(P.DelayConfig)}
 
 
-@pytest.mark.parametrize("section", sorted(P.SETS))
+@pytest.mark.parametrize("section", sorted(F.SETS))
 def test_defaults_equal_the_shipped_values(section):
-    shipped = getattr(P.shipped(CONFIG), section)
-    default = P.SETS[section]()
+    shipped = getattr(F.shipped(CONFIG), section)
+    default = F.SETS[section]()
     differ = {f.name: (getattr(shipped, f.name), getattr(default, f.name)) for f in dataclasses.fields(default)
               if getattr(shipped, f.name) != getattr(default, f.name) and (section, f.name) not in DEFAULT_DIFFERS}
-    assert differ == {}, "code defaults (right) and config/%s (left) disagree" % P.FILES[section]
+    assert differ == {}, "code defaults (right) and config/%s (left) disagree" % F.FILES[section]
 
 
 def test_one_home_for_ts_and_n():
@@ -73,14 +74,14 @@ def test_one_home_for_ts_and_n():
     for section, values in raw.items():
         if section != "nmpc":
             assert not {"Ts", "dt", "rate", "horizon", "N"} & set(values), section
-    cfg = P.shipped(CONFIG)
+    cfg = F.shipped(CONFIG)
     assert cfg.nmpc.rate == pytest.approx(30.0) and cfg.nmpc.horizon == 60
     assert cfg.trajectory_generator.points(cfg.nmpc) == 60 + 15
 
 
-@pytest.mark.parametrize("section", sorted(P.SETS))
+@pytest.mark.parametrize("section", sorted(F.SETS))
 def test_round_trip_and_unknown_keys(section):
-    cls = P.SETS[section]
+    cls = F.SETS[section]
     p = cls()
     assert cls.from_dict(p.to_dict()) == p
     with pytest.raises(ValueError, match="unknown parameter"):
@@ -106,7 +107,7 @@ def test_nmpc_thrust_bounds_come_from_the_motor_command():
 ])
 def test_out_of_range_values_raise(section, bad):
     with pytest.raises(ValueError):
-        P.SETS[section].from_dict(bad)
+        F.SETS[section].from_dict(bad)
 
 
 def test_the_mpc_waits_for_a_prediction_only_within_its_period():
@@ -119,22 +120,22 @@ def test_the_mpc_waits_for_a_prediction_only_within_its_period():
 def test_node_params_reads_the_declared_sections_and_warns_on_a_missing_one():
     server = {"~": {"wait_for_state": 0.01}, "nmpc": {"horizon": 20}}
     warnings = []
-    got = P.node_params("mpc", lambda name, default: server.get(name, default), warnings.append)
+    got = F.node_params("mpc", lambda name, default: server.get(name, default), warnings.append)
     assert set(got) == {"mpc", "nmpc", "uav_model"}
     assert got["mpc"].wait_for_state == 0.01 and got["nmpc"].horizon == 20 and got["uav_model"] == P.ModelParams()
     assert warnings == ["mpc: no uav_model parameters (config/model.yaml), using the defaults"]
     with pytest.raises(ValueError, match="wait_for_state"):
-        P.node_params("mpc", lambda name, default: {"~": {"wait_for_state": 0.05}}.get(name, default))
+        F.node_params("mpc", lambda name, default: {"~": {"wait_for_state": 0.05}}.get(name, default))
 
 
 def test_shipped_rejects_a_file_with_another_section(tmp_path):
-    for name in P.FILES.values():
+    for name in F.FILES.values():
         with open(os.path.join(CONFIG, name)) as src, open(str(tmp_path / name), "w") as dst:
             dst.write(src.read())
     with open(str(tmp_path / "mpc.yaml"), "a") as f:
         f.write("nmpc: {horizon: 10}\n")
     with pytest.raises(ValueError, match="exactly the section mpc"):
-        P.shipped(str(tmp_path))
+        F.shipped(str(tmp_path))
 
 
 # ---- the names a choice may take, against the modules implementing them ----
@@ -171,7 +172,7 @@ def _launch_contents(path):
     """(paced5g_control node types, basenames of paced5g_control config files loaded), includes followed."""
     nodes, files = set(), set()
     for el in ET.parse(path).getroot().iter():
-        if el.tag == "node" and el.get("pkg") == "paced5g_control" and el.get("type") in P.NODE_SECTIONS:
+        if el.tag == "node" and el.get("pkg") == "paced5g_control" and el.get("type") in F.NODE_SECTIONS:
             nodes.add(el.get("type"))
         elif el.tag == "rosparam" and el.get("command", "load") == "load" and \
                 el.get("file", "").startswith("$(find paced5g_control)/config/"):
@@ -191,5 +192,5 @@ LAUNCHES = sorted(os.path.join(d, f) for d in (os.path.join(PKG_DIR, "launch"), 
 def test_launch_files_load_exactly_the_files_their_nodes_read(path):
     nodes, files = _launch_contents(path)
     assert nodes, "no control node in %s" % path
-    wanted = {f for n in nodes for f in P.node_files(n)}
+    wanted = {f for n in nodes for f in F.node_files(n)}
     assert files == wanted, "%s starts %s" % (os.path.basename(path), sorted(nodes))

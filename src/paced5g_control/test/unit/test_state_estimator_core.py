@@ -169,7 +169,8 @@ def test_bad_settings_raise():
 
 
 def test_core_takes_the_typed_set_as_shipped():
-    from paced5g_control.params import EstimatorConfig, shipped
+    from paced5g_control.config_files import shipped
+    from paced5g_control.params import EstimatorConfig
 
     cfg = shipped().state_estimator
     core = StateEstimatorCore(P, cfg)

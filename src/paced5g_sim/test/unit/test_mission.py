@@ -128,7 +128,7 @@ def test_live_needs_commands_down_and_odometry_up(tmp_path):
 
 
 def test_flight_time_is_hold_plus_a_lap_of_the_shipped_shape():
-    from paced5g_control.params import shipped
+    from paced5g_control.config_files import shipped
 
     traj = shipped().trajectory_generator
     assert lap_time("fast_circle") == pytest.approx(2 * math.pi * traj.radius / traj.speed)

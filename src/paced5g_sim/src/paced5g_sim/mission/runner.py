@@ -46,7 +46,7 @@ class RunSpec:
 
 def control_config():
     """paced5g_control's shipped configuration, typed (the one reader of its files)."""
-    from paced5g_control.params import shipped
+    from paced5g_control.config_files import shipped
 
     return shipped()
 

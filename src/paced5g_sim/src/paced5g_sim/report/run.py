@@ -17,7 +17,7 @@ A run directory holds (every file optional except at least one bag):
   predictor      "paper", "rollout", "none"              PredictedState.predictor
   link_profile   link emulator profile name              link.json ``profile``
   solver         optimizer name                          MpcDiagnostics.solver
-  r_s, r_d       safety / obstacle radius [m]            paced5g_control.params.shipped().nmpc,
+  r_s, r_d       safety / obstacle radius [m]            paced5g_control.config_files.shipped().nmpc,
                                                          if that package is installed
   eval_start     evaluation window start [s, absolute]   end of the reference's hold + settle
   eval_end       evaluation window end [s, absolute]     end of the reference / ground truth
@@ -92,9 +92,9 @@ def shipped_radii():
     a machine that only has the bags. Imported here, not at the top, for that machine's sake.
     """
     try:
-        from paced5g_control import params
+        from paced5g_control import config_files
 
-        nmpc = params.shipped().nmpc
+        nmpc = config_files.shipped().nmpc
     except Exception:  # not installed, or its config missing or broken: the report goes on without
         return None, None
     return float(nmpc.r_s), float(nmpc.r_d)
