@@ -16,7 +16,6 @@ Target (issue 3): < 25 % of one core at real time.
 import argparse
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
 from paced5g_msgs.crazyflie_cmd import thrust_to_pwm  # noqa: E402
+from paced5g_sim.mission.procs import free_port, resource_usage  # noqa: E402
 from paced5g_sim.scenario import load as load_scenario  # noqa: E402
 from paced5g_sim.sim import CrazyflieSim, load_config  # noqa: E402
 
@@ -49,20 +49,6 @@ def bench_core(seconds=10.0):
         sim.ground_truth()
     per_step = (time.process_time() - t0) / n
     return per_step, per_step / cfg.dt
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
-
-
-def proc_cpu(pid):
-    with open("/proc/%d/stat" % pid) as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def pctl(xs, q):
@@ -154,11 +140,11 @@ def _measure(uri, seconds, warmup, stats_file):
     th = threading.Thread(target=commander, daemon=True)
     th.start()
     time.sleep(warmup)
-    cpu0, w0 = proc_cpu(pid), time.monotonic()
+    cpu0, w0 = resource_usage(pid)[0], time.monotonic()
     on.set()
     time.sleep(seconds)
     on.clear()
-    cpu, wall = proc_cpu(pid) - cpu0, time.monotonic() - w0
+    cpu, wall = resource_usage(pid)[0] - cpu0, time.monotonic() - w0
     stop.set()
     th.join()
     rospy.signal_shutdown("bench done")
