@@ -4,8 +4,9 @@ Every package's parameter sets derive from :class:`Params` (or call :func:`from_
 unknown key is an error naming the section (a typo never falls back to a default silently),
 each value is cast like its field's default, and ``check()`` validates ranges after the cast.
 
-Casting by the field's default: bool stays bool (no 0/1 guessing), int must be integral, float
-must be finite unless the default is not, str is str, a tuple of numbers keeps its length
+Casting by the field's default: bool stays bool (no 0/1 or "true" guessing), int must be
+integral, float must be finite unless the default is not (a decimal string such as "0.3" is read
+as its number for both), str is str, a tuple of numbers keeps its length
 (unless the default is empty), a nested :class:`Params` is built from its own mapping, and
 lists/dicts/None pass through as copies.
 """
@@ -23,7 +24,19 @@ def _field_default(f):
     return dataclasses.MISSING
 
 
+def _numeric_string(value):
+    """float of a decimal string ("0.3": what ``rosparam set`` of a quoted value stores), else value."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _cast(value, default, where):
+    if isinstance(default, numbers.Real) and not isinstance(default, bool):
+        value = _numeric_string(value)
     if isinstance(default, Params):
         return type(default).from_dict(value, where)
     if isinstance(default, bool):

@@ -39,6 +39,15 @@ def test_casts_like_the_defaults():
     assert p.options == {"k": [1]}
 
 
+def test_a_decimal_string_is_read_as_its_number_but_a_bool_string_is_not():
+    p = Outer.from_dict({"rate": "0.3", "count": "4"})
+    assert p.rate == 0.3 and p.count == 4 and isinstance(p.count, int)
+    with pytest.raises(ValueError, match="whole number"):
+        Outer.from_dict({"count": "4.5"})
+    with pytest.raises(ValueError, match="true or false"):
+        Outer.from_dict({"enabled": "true"})
+
+
 def test_empty_and_none_give_defaults():
     assert Outer.from_dict(None) == Outer() == Outer.from_dict({})
 

@@ -19,7 +19,6 @@ the input u = (F, phi_d, theta_d) that produces  T = a + [0, 0, g]  is
 F = m |T|, theta_d = atan2(T_x, T_z), phi_d = atan2(-T_y, sqrt(T_x^2 + T_z^2)), with m taken as
 the estimated hover thrust / g.
 """
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -56,15 +55,6 @@ class FailsafeParams(Params):
     max_thrust: float = 1.8      # fraction of hover
     hover_tau: float = 1.0       # [s] time constant of the hover-thrust estimate from edge commands
 
-    @classmethod
-    def from_dict(cls, d=None, section=None):
-        """As :meth:`Params.from_dict`; a number may also come as its decimal string ("0.3"), as
-        this reader has always taken it (``rosparam set`` of a quoted value gives one)."""
-        if isinstance(d, dict):
-            numbers = {f.name for f in dataclasses.fields(cls) if isinstance(f.default, float)}
-            d = {k: _number(v) if k in numbers else v for k, v in d.items()}
-        return super().from_dict(d, section)
-
     def check(self):
         if min(self.timeout, self.rate, self.descent_rate, self.mass, self.gravity, self.odom_timeout,
                self.hover_tau) <= 0:
@@ -74,16 +64,6 @@ class FailsafeParams(Params):
     @property
     def hover_thrust(self):
         return self.mass * self.gravity
-
-
-def _number(v):
-    """float(v) for a numeric string, anything else unchanged (the cast then names what is wrong)."""
-    if isinstance(v, str):
-        try:
-            return float(v)
-        except ValueError:
-            pass
-    return v
 
 
 class LinkLossFailsafe:
