@@ -179,6 +179,48 @@ class NmpcConfig(Params):
 # config/optimizer.yaml
 
 @dataclass
+class RtiHpipmOptions(Params):
+    """optimizer.solvers.rti_hpipm (solvers.RtiHpipm). The defaults are the library's (no code
+    generation, so unit tests need no compiler); the shipped file turns code generation on."""
+
+    SECTION = "optimizer.solvers.rti_hpipm"
+
+    codegen: bool = False                  # generate C once, compile, cache (false: CasADi's SX VM)
+    iterations: int = 1                    # Gauss-Newton iterations per call (1 = real-time iteration)
+    extra_iterations: int = 2              # more while the new plan still enters the sphere by more than
+    extra_iterations_threshold: float = 0.02  # ... this [m] (a ball just thrown)
+    regularisation: float = 1e-8           # added to the Gauss-Newton Hessian's diagonal
+    hpipm: dict = field(default_factory=dict)  # HPIPM options over solvers.RtiHpipm's (CasADi names)
+
+    def check(self):
+        s = self.SECTION
+        _positive(s, self, ("iterations",))
+        _positive(s, self, ("extra_iterations", "extra_iterations_threshold", "regularisation"), strict=False)
+
+
+@dataclass
+class IpoptOptions(Params):
+    """optimizer.solvers.ipopt (solvers.Ipopt)."""
+
+    SECTION = "optimizer.solvers.ipopt"
+
+    codegen: bool = False
+    ipopt: dict = field(default_factory=dict)   # IPOPT options over solvers.Ipopt's
+
+
+@dataclass
+class PanocOptions(Params):
+    """optimizer.solvers.panoc (solvers.Panoc, CasADi's alpaqa plugin): never code-generated."""
+
+    SECTION = "optimizer.solvers.panoc"
+
+    alpaqa: dict = field(default_factory=dict)  # {alm|panoc|lbfgs: {...}} over solvers.Panoc's
+
+
+SOLVER_OPTIONS = {"rti_hpipm": RtiHpipmOptions, "ipopt": IpoptOptions, "panoc": PanocOptions}
+
+
+@dataclass
 class OptimizerConfig(Params):
     """The optimizer pod: which back-end, its options, where compiled solvers are cached."""
 
@@ -188,7 +230,7 @@ class OptimizerConfig(Params):
     cache_dir: str = ""                    # "" = $PACED5G_SOLVER_CACHE or <workspace>/.paced5g/solver_cache
     compiler: str = "gcc"
     compiler_flags: list = field(default_factory=lambda: ["-O1"])
-    solvers: dict = field(default_factory=dict)  # {back-end: options}; their defaults are in solvers.py
+    solvers: dict = field(default_factory=dict)  # {back-end: mapping}, typed by SOLVER_OPTIONS
 
     def check(self):
         s = self.SECTION
@@ -197,12 +239,12 @@ class OptimizerConfig(Params):
             raise ValueError("%s: compiler must be named and compiler_flags must be strings" % s)
         for name, options in self.solvers.items():
             _one_of(s, "solvers", name, SOLVERS)
-            if not isinstance(options, dict):
-                raise ValueError("%s.solvers.%s must be a mapping, got %r" % (s, name, options))
+            SOLVER_OPTIONS[name].from_dict(options)     # a typo in a back-end's options fails here
 
     def options(self, solver=None):
-        """The option mapping of ``solver`` (default: the chosen one), a copy; {} if none."""
-        return dict(self.solvers.get(solver or self.solver) or {})
+        """The typed options of ``solver`` (default: the chosen one)."""
+        name = solver or self.solver
+        return SOLVER_OPTIONS[name].from_dict(self.solvers.get(name))
 
 
 # --------------------------------------------------------------------------------------------

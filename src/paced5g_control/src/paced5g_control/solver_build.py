@@ -42,7 +42,7 @@ def main(argv=None):
     opt_params = OptimizerConfig.from_dict(params.get("optimizer"))
     names = [opt_params.solver]
     if args.all:
-        names = [n for n in opt_params.solvers if opt_params.options(n).get("codegen")]
+        names = [n for n in opt_params.solvers if getattr(opt_params.options(n), "codegen", False)]
     for name in names:
         t0 = time.monotonic()
         opt = optimizer_from_params(dict(opt_params.to_dict(), solver=name), params.get("nmpc"),

@@ -26,7 +26,7 @@ import numpy as np
 
 from paced5g_control.model import NU, NX
 from paced5g_control.nmpc import NmpcProblem
-from paced5g_control.params import NmpcConfig
+from paced5g_control.params import SOLVER_OPTIONS, NmpcConfig, typed
 from paced5g_control.solver_cache import SolverCache
 
 
@@ -56,8 +56,8 @@ class Backend:
         cfg.transcription = self.transcription
         self.problem = NmpcProblem(cfg, model)
         self.cfg, self.model = cfg, model
-        self.options = dict(options or {})
-        self.codegen = bool(self.options.pop("codegen", False))
+        self.opts = typed(SOLVER_OPTIONS[self.name], options)   # unknown keys are an error
+        self.codegen = bool(getattr(self.opts, "codegen", False))
         self.cache = cache if cache is not None else SolverCache()
         self.cache_hit = None
         self._w = None
@@ -113,12 +113,11 @@ class RtiHpipm(Backend):
         super().__init__(cfg, model, options, cache)
         import casadi as ca
 
-        self.regularisation = float(self.options.get("regularisation", 1e-8))
-        self.iterations = int(self.options.get("iterations", 1))
+        o = self.opts
+        self.regularisation, self.iterations = o.regularisation, o.iterations
         # a linearisation far from the new solution (a ball just thrown, a jump of the state)
         # leaves the first iterate deep in the sphere: iterate again while it is
-        self.extra_iterations = int(self.options.get("extra_iterations", 2))
-        self.extra_threshold = float(self.options.get("extra_iterations_threshold", 0.02))
+        self.extra_iterations, self.extra_threshold = o.extra_iterations, o.extra_iterations_threshold
         pr = self.problem
         J = ca.jacobian(pr.residual, pr.w)
         H = 2.0 * ca.mtimes(J.T, J) + self.regularisation * ca.SX.eye(pr.nw)
@@ -131,7 +130,7 @@ class RtiHpipm(Backend):
         # good) and no Mehrotra corrector (cheaper iterations, ~12 % less QP time measured here)
         hpipm = {"mode": "speed_abs", "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
                  "res_m_max": 1e-6, "pred_corr": 0}
-        hpipm.update(self.options.get("hpipm", {}))
+        hpipm.update(self.opts.hpipm)
         self._qp = ca.conic("p5_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()},
                             {"error_on_fail": False, "hpipm": hpipm})
 
@@ -250,7 +249,7 @@ class Ipopt(_Nlpsol):
         # mu_init, and it still converges from a cold start (26 iterations on the unit tests' worst)
         ip = {"print_level": 0, "sb": "yes", "tol": 1e-6, "max_iter": 100,
               "warm_start_init_point": "yes", "mu_strategy": "adaptive"}
-        ip.update(self.options.get("ipopt", {}))
+        ip.update(self.opts.ipopt)
         return {"print_time": False, "ipopt": ip}
 
 
@@ -264,7 +263,7 @@ class Panoc(_Nlpsol):
                       "initial_penalty": 1e3},
               "panoc": {"max_iter": 500, "print_interval": 0},
               "lbfgs": {"memory": 20}}
-        for k, v in self.options.get("alpaqa", {}).items():
+        for k, v in self.opts.alpaqa.items():
             al.setdefault(k, {}).update(v)
         return {"print_time": False, "alpaqa": al}
 
@@ -274,7 +273,8 @@ DEFAULT_SOLVER = "rti_hpipm"
 
 
 def make_solver(name, cfg, model, options=None, cache=None):
-    """A back-end by name (see SOLVERS); ``options`` is its mapping from config/optimizer.yaml."""
+    """A back-end by name (see SOLVERS); ``options``: its mapping from config/optimizer.yaml or
+    its typed set (params.SOLVER_OPTIONS)."""
     try:
         cls = SOLVERS[name]
     except KeyError:

@@ -194,3 +194,15 @@ def test_launch_files_load_exactly_the_files_their_nodes_read(path):
     assert nodes, "no control node in %s" % path
     wanted = {f for n in nodes for f in F.node_files(n)}
     assert files == wanted, "%s starts %s" % (os.path.basename(path), sorted(nodes))
+
+
+def test_back_end_options_are_typed_and_a_typo_in_them_is_refused():
+    opt = F.shipped().optimizer
+    rti = opt.options("rti_hpipm")
+    assert isinstance(rti, P.RtiHpipmOptions) and rti.codegen is True and rti.iterations == 1
+    assert rti.hpipm["iter_max"] == 50
+    assert set(P.SOLVER_OPTIONS) == set(P.SOLVERS)
+    with pytest.raises(ValueError, match=r"optimizer.solvers.rti_hpipm: unknown parameter\(s\) regularisaton"):
+        P.OptimizerConfig.from_dict({"solvers": {"rti_hpipm": {"regularisaton": 1e-6}}})
+    with pytest.raises(ValueError, match="iterations must be > 0"):
+        P.RtiHpipmOptions.from_dict({"iterations": 0})
