@@ -23,15 +23,16 @@ COPY src/paced5g_sim/package.xml src/paced5g_sim/package.xml
 RUN /opt/paced5g/docker/install_deps.sh build src \
  && apt-get update -qq && apt-get install -y -qq --no-install-recommends build-essential cmake \
  && rm -rf /var/lib/apt/lists/*
-# The venv sees the system's ROS; casadi & co. come from PyPI at requirements.txt's versions
-# (requirements.txt is the constraints file, docker/requirements-runtime.txt names what to take).
+# The venv sees the system's ROS; the edge's PyPI packages (casadi) go into it in build-edge
+# only, at requirements.txt's versions (the constraints file; docker/requirements-runtime.txt
+# names what to take): the drone runs no solver.
 COPY requirements.txt docker/requirements-runtime.txt /tmp/pip/
-RUN python3 -m venv --system-site-packages /opt/paced5g/venv \
- && /opt/paced5g/venv/bin/pip install --no-cache-dir -c /tmp/pip/requirements.txt -r /tmp/pip/requirements-runtime.txt
+RUN python3 -m venv --system-site-packages /opt/paced5g/venv
 ENV PATH=/opt/paced5g/venv/bin:$PATH
 
 # ---- build: catkin into an install space, one per image (only that image's packages) ----
 FROM deps AS build-edge
+RUN /opt/paced5g/venv/bin/pip install --no-cache-dir -c /tmp/pip/requirements.txt -r /tmp/pip/requirements-runtime.txt
 COPY src/ src/
 COPY docker/catkin_install.sh /opt/paced5g/docker/catkin_install.sh
 RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_control;paced5g_tunnel"

@@ -157,6 +157,13 @@ def test_pip_runtime_names_are_pinned_in_requirements():
     assert names and all(n in pins for n in names), (names, sorted(pins))
 
 
+def test_only_the_edge_build_installs_the_pypi_packages():
+    """casadi is the solver's: the drone's image (tunnel and simulator) carries no solver."""
+    pip = {st: [r for r in _run_steps(st) if "pip install" in r] for st in ("deps", "build-edge", "build-onboard")}
+    assert len(pip["build-edge"]) == 1 and "requirements-runtime.txt" in pip["build-edge"][0]
+    assert pip["deps"] == [] and pip["build-onboard"] == []
+
+
 def test_solver_cache_step_names_an_existing_module():
     step = [s for s in _run_steps("build-edge") if "--build /opt/paced5g/solver-cache" in s]
     assert len(step) == 1
