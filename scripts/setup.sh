@@ -63,13 +63,22 @@ else
   log "catkin: building"
   (
     set +u
+    # catkin caches the environment that devel/setup.sh adds (run_tests uses it) as the difference
+    # to the environment it was configured in: from a shell that already sourced scripts/env.sh
+    # that difference is empty. Build from an environment without this workspace's devel space.
+    for var in PYTHONPATH CMAKE_PREFIX_PATH ROS_PACKAGE_PATH LD_LIBRARY_PATH PKG_CONFIG_PATH; do
+      kept="$(printf '%s' "${!var:-}" | tr ':' '\n' | { grep -v -F "$PACED5G_DEVEL" || true; } | paste -sd: -)"
+      if [ -n "$kept" ]; then export "$var=$kept"; else unset "$var"; fi
+    done
     [ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
     . "$PACED5G_VENV/bin/activate"
     cd "$PACED5G_ROOT"
     # On a fresh build dir the first configure caches an environment (used by run_tests) from
-    # before devel/ existed, without its Python path; a forced second configure caches the right one.
+    # before devel/ existed, without its Python path; a forced second configure caches the right
+    # one (also when an earlier build cached a wrong one).
     passes="once"
-    [ -f "$PACED5G_BUILD/catkin_generated/setup_cached.sh" ] || passes="once --force-cmake"
+    grep -qs "$PACED5G_DEVEL/lib/python3/dist-packages" "$PACED5G_BUILD/catkin_generated/setup_cached.sh" \
+      || passes="once --force-cmake"
     for pass in $passes; do
       [ "$pass" = once ] && pass=""
       catkin_make $pass -DPYTHON_EXECUTABLE="$PACED5G_VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \

@@ -26,12 +26,12 @@ import numpy as np
 from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.model import integrate
 from paced5g_control.odometry import OdometrySample
-from paced5g_control.params import ModelParams
+from paced5g_control.params import ModelParams, NmpcConfig, TrajectoryConfig
 from paced5g_control.predictor import make_predictor
 from paced5g_control.trajectory import make_shape
 
 P = ModelParams()
-TS = 1.0 / 30.0        # command period [s]
+TS = NmpcConfig().Ts   # command period [s] (the shipped one: the defaults equal config/nmpc.yaml)
 ODOM_DT = 0.01         # odometry period [s]
 WARMUP = 2.0           # predictions before this [s] are not scored
 PREDICTORS = (("none", "none", {}), ("paper", "paper", {"paper_position_velocity": "old"}),
@@ -42,7 +42,7 @@ class Tracker:
     """PD + feed-forward on the fast circle -> u = [F, phi_d, theta_d] (model conventions)."""
 
     def __init__(self, seed=1, kp=4.0, kd=3.0, vel_noise=0.01):
-        self.shape = make_shape({"shape": "fast_circle", "radius": 1.0, "speed": 0.5, "z": 0.8})
+        self.shape = make_shape(TrajectoryConfig(shape="fast_circle"))   # the shipped fast circle
         self.kp, self.kd, self.vel_noise = kp, kd, vel_noise
         self.rng = np.random.default_rng(seed)
 

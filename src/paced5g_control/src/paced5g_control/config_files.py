@@ -114,6 +114,4 @@ def node_params(node, get_param, warn=None):
         if value is None and warn is not None:
             warn("%s: no %s parameters (config/%s), using the defaults" % (node, s, FILES[s]))
         out[s] = SETS[s].from_dict(value)
-    if "mpc" in out:
-        out["mpc"].check_with(out["nmpc"])
-    return out
+    return out   # MpcCore checks mpc against nmpc (check_with) where it combines them

@@ -12,14 +12,11 @@ always finite, inside the input bounds and inside the rate bounds around the las
 are paced5g_msgs.modes, the one definition next to ControlStamped.msg.
 """
 import math
-from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from paced5g_msgs.modes import MODE_HOVER, MODE_SHIFTED
-
-BOUND_TOL = 1e-5   # solver results this close to a bound are clipped onto it, farther is a failure
 
 
 @dataclass
@@ -58,7 +55,6 @@ class MpcResult:
     min_obstacle_distance: float = math.inf
     predicted_positions: np.ndarray = None   # (N+1, 3)
     u_plan: np.ndarray = None                # (N, 3) the plan u was taken from (for the caller's fallback)
-    counters: "OrderedDict" = field(default_factory=OrderedDict)   # the optimizer's, cumulative
 
 
 class Plan:

@@ -182,7 +182,8 @@ class MpcCore:
     def prepare(self, now):
         """(MpcRequest or None, info dict). None with info['send'] False: send nothing yet;
         None with info['send'] True: send the fallback (:meth:`finish` with result None).
-        info: reason, tau, t_x (the edge time the state refers to), reference_offset, send."""
+        info: reason, tau, reference_offset (the edge time the state refers to minus the
+        reference's stamp), send."""
         self.count("steps")
         info = {"reason": "", "tau": 0.0, "reference_offset": 0.0, "send": True}
         if self.state is None or self.reference is None:
@@ -197,7 +198,7 @@ class MpcCore:
             return None, info
         t_x = self.state_time(st)
         offset = t_x - ref.stamp
-        info["t_x"], info["reference_offset"] = t_x, offset
+        info["reference_offset"] = offset
         if now - ref.stamp > self.cfg.reference_max_age:
             self.count("reference_stale")
         pos, vel, acc, n_ext, n_clamp = sample_reference(ref, offset, c.Ts, c.horizon + 1, self.cfg.max_extrapolation)
@@ -263,13 +264,17 @@ class MpcCore:
         return u, failure
 
     def _keep_plan(self, result):
-        """Store a solved answer's plan for the fallback (positions zero when it sent none)."""
+        """Store a solved answer's plan for the fallback (positions zero when it sent none); a
+        solved answer without a plan leaves none, so a later fallback is hover, never a plan
+        that has fallen out of step with the commands sent since."""
         pos = result.predicted_positions
         self.predicted = None if pos is None else np.asarray(pos, dtype=float).reshape(-1, 3)
         if result.u_plan is not None and len(result.u_plan):
             plan = np.asarray(result.u_plan, dtype=float).reshape(-1, NU)
             X = np.zeros((plan.shape[0] + 1, 3)) if self.predicted is None else self.predicted
             self.plan.set(plan, X)
+        else:
+            self.plan = Plan()
 
     def end_step(self, started, ended):
         """Deadline accounting: True (and counted) if the step took longer than its period."""

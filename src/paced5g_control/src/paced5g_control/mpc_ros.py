@@ -79,7 +79,7 @@ def request_to_msg(req, stamp):
 
 def request_from_msg(m):
     """SolveMpcRequest -> MpcRequest. Arrays of the wrong size become NaN (rejected and counted
-    by the optimizer as an invalid state or reference); a malformed obstacle is inactive."""
+    by the optimizer as an invalid state, reference or obstacle)."""
     x0 = np.asarray(m.x0, dtype=float) if len(m.x0) == NX else np.full(NX, math.nan)
     ref = _rows(m.reference, 9)
     if ref is None:
@@ -87,8 +87,8 @@ def request_from_msg(m):
     req = MpcRequest(x0=x0, ref_pos=ref[:, 0:3], ref_vel=ref[:, 3:6], ref_acc=ref[:, 6:9],
                      u_prev=np.asarray(m.u_prev, dtype=float) if len(m.u_prev) else None,
                      compensated=bool(m.compensated), seq=int(m.seq), time_budget=float(m.time_budget))
-    if m.obstacle_active and len(m.obstacle) == 6:
-        ob = np.asarray(m.obstacle, dtype=float)
+    if m.obstacle_active:
+        ob = np.asarray(m.obstacle, dtype=float) if len(m.obstacle) == 6 else np.full(6, math.nan)
         req.obstacle_active, req.obstacle_pos, req.obstacle_vel = True, ob[0:3], ob[3:6]
     return req
 
@@ -111,9 +111,11 @@ def result_from_response(r):
     """SolveMpcResponse -> MpcResult (what MpcCore.finish takes; the counters stay with the
     optimizer, which publishes them itself)."""
     u = np.asarray(r.u, dtype=float) if len(r.u) == NU else None
-    return MpcResult(bool(r.solved), u, r.solver, r.status, r.reason, int(r.iterations), float(r.solve_time),
-                     float(r.cpu_time), float(r.cost), float(r.obstacle_violation), float(r.min_obstacle_distance),
-                     _rows(r.predicted_positions, 3), _rows(r.u_plan, NU))
+    return MpcResult(solved=bool(r.solved), u=u, solver=r.solver, status=r.status, reason=r.reason,
+                     iterations=int(r.iterations), solve_time=float(r.solve_time), cpu_time=float(r.cpu_time),
+                     cost=float(r.cost), obstacle_violation=float(r.obstacle_violation),
+                     min_obstacle_distance=float(r.min_obstacle_distance),
+                     predicted_positions=_rows(r.predicted_positions, 3), u_plan=_rows(r.u_plan, NU))
 
 
 def command_msg(u, mode, seq, stamp, duration):

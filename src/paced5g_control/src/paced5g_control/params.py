@@ -16,13 +16,12 @@ the unit tests, so this module imports nothing of the package but the model's di
 
 """
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from paced5g_control.model import NU, NX
-from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
+from paced5g_msgs.crazyflie_cmd import PWM_MAX, pwm_to_thrust
 from paced5g_msgs.params import Params
 
 # Names a choice may take; the implementing modules are tested against these.
@@ -88,16 +87,13 @@ class ModelParams(Params):
 # --------------------------------------------------------------------------------------------
 # config/nmpc.yaml
 
-_PWM_KEYS = (("thrust_min_pwm", "thrust_min"), ("thrust_max_pwm", "thrust_max"))
-
-
 @dataclass
 class NmpcConfig(Params):
     """Horizon, weights and bounds of the NMPC (paper eqs. 14-19; SI units, angles in rad).
 
-    The file gives the thrust bounds as the Crazyflie's 16-bit motor command
-    (``thrust_min_pwm``, ``thrust_max_pwm``), converted to newtons with
-    paced5g_msgs.crazyflie_cmd, the project's one thrust map; the fields hold newtons.
+    The thrust bounds are the Crazyflie's 16-bit motor command (``thrust_min_pwm``,
+    ``thrust_max_pwm``), what a user of the drone knows them as; ``thrust_min``/``thrust_max``
+    are the same bounds in newtons through paced5g_msgs.crazyflie_cmd, the one thrust map.
     """
 
     SECTION = "nmpc"
@@ -111,8 +107,8 @@ class NmpcConfig(Params):
     Q_du: tuple = (20.0, 8.0, 8.0)         # on [F N, phi_d rad, theta_d rad] per step
     Q_u: tuple = (10.0, 1.0, 1.0)          # on u - u^r
     input_reference: str = "hover"         # "hover" (the paper) or "feedforward"
-    thrust_min: float = pwm_to_thrust(10000)   # F bounds [N] (shipped as PWM 10000 .. 60000)
-    thrust_max: float = pwm_to_thrust(60000)
+    thrust_min_pwm: int = 10000            # F bounds as the motor command (0.052 N .. 0.557 N)
+    thrust_max_pwm: int = 60000
     angle_max: float = 0.4363              # |phi_d|, |theta_d| [rad] (25 deg)
     dphi_max: float = 0.1                  # |phi_d,j - phi_d,j-1| [rad per step] (eq. 17)
     dtheta_max: float = 0.1                # (eq. 18)
@@ -121,22 +117,6 @@ class NmpcConfig(Params):
     slack_l1: float = 2.0e3                # exact penalty on the sphere violation [1/m^2]
     slack_l2: float = 1.0e3                # its quadratic part [1/m^4]
     obstacle_gravity: float = 9.81         # the obstacle falls freely [m/s^2]
-
-    @classmethod
-    def from_dict(cls, d=None, section=None):
-        """From the ``nmpc`` mapping; ``thrust_*_pwm`` become ``thrust_*`` in newtons."""
-        section = section or cls.SECTION
-        d = dict(d or {})
-        for key, attr in _PWM_KEYS:
-            if key not in d:
-                continue
-            if attr in d:
-                raise ValueError("%s: give %s or %s, not both" % (section, key, attr))
-            v = d.pop(key)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0 <= v <= 65535:
-                raise ValueError("%s.%s must be a motor command in 0..65535, got %r" % (section, key, v))
-            d[attr] = pwm_to_thrust(float(v))
-        return super().from_dict(d, section)
 
     def check(self):
         s = self.SECTION
@@ -149,10 +129,13 @@ class NmpcConfig(Params):
             q = getattr(self, name)
             if len(q) != n or any(not (math.isfinite(v) and v >= 0) for v in q):
                 raise ValueError("%s.%s must be %d finite numbers >= 0, got %r" % (s, name, n, q))
-        _positive(s, self, ("thrust_min", "angle_max", "dphi_max", "dtheta_max", "r_s", "r_d", "slack_l1",
+        for key in ("thrust_min_pwm", "thrust_max_pwm"):
+            if not 0 <= getattr(self, key) <= PWM_MAX:
+                raise ValueError("%s.%s must be a motor command in 0..%d, got %r" % (s, key, PWM_MAX, getattr(self, key)))
+        _positive(s, self, ("angle_max", "dphi_max", "dtheta_max", "r_s", "r_d", "slack_l1",
                             "slack_l2", "obstacle_gravity"), strict=False)
-        if not self.thrust_min < self.thrust_max:
-            raise ValueError("%s: thrust_min must be below thrust_max" % s)
+        if not self.thrust_min_pwm < self.thrust_max_pwm:
+            raise ValueError("%s: thrust_min_pwm must be below thrust_max_pwm" % s)
         if self.slack_l1 <= 0 and self.slack_l2 <= 0:
             raise ValueError("%s: the obstacle slack needs a positive weight" % s)
 
@@ -160,6 +143,16 @@ class NmpcConfig(Params):
     def rate(self):
         """The control rate [Hz]: one command per Ts."""
         return 1.0 / self.Ts
+
+    @property
+    def thrust_min(self):
+        """Lower thrust bound [N]."""
+        return pwm_to_thrust(self.thrust_min_pwm)
+
+    @property
+    def thrust_max(self):
+        """Upper thrust bound [N]."""
+        return pwm_to_thrust(self.thrust_max_pwm)
 
     @property
     def u_min(self):

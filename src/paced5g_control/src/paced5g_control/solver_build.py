@@ -23,22 +23,25 @@ def optimizer_from_params(opt_params, nmpc_params, model_params, cache_dir=None)
 
 
 def main(argv=None):
-    """``python -m paced5g_control.solver_build --build DIR model.yaml optimizer.yaml [--all]``
+    """``python -m paced5g_control.solver_build --build DIR model.yaml nmpc.yaml optimizer.yaml [--all]``
 
     Compiles the solver that config files describe into DIR, exactly as the optimizer node
     would build it (same key), e.g. at image build time; ``--all`` every code-generated solver.
+    The files must hold the optimizer node's sections (config_files.NODE_SECTIONS) and no other.
     """
-    import yaml
+    from paced5g_control.config_files import NODE_SECTIONS, load_file
 
     ap = argparse.ArgumentParser(description=main.__doc__.split("\n")[0])
     ap.add_argument("--build", metavar="DIR", required=True, help="cache directory to fill")
-    ap.add_argument("files", nargs="+", help="YAML files with uav_model, optimizer and nmpc (the launch root)")
+    ap.add_argument("files", nargs="+", help="YAML files with uav_model, nmpc and optimizer (the launch root)")
     ap.add_argument("--all", action="store_true", help="every solver with codegen, not only optimizer.solver")
     args = ap.parse_args(argv)
     params = {}
     for path in args.files:
-        with open(path) as f:
-            params.update(yaml.safe_load(f) or {})
+        params.update(load_file(path))
+    wanted = set(NODE_SECTIONS["optimizer"])
+    if set(params) != wanted:
+        ap.error("the files hold the sections %s; the optimizer needs exactly %s" % (sorted(params), sorted(wanted)))
     opt_params = OptimizerConfig.from_dict(params.get("optimizer"))
     names = [opt_params.solver]
     if args.all:

@@ -13,10 +13,12 @@ from collections import OrderedDict
 
 import numpy as np
 
-from paced5g_control.contract import BOUND_TOL, MpcResult, clip_command
+from paced5g_control.contract import MpcResult, clip_command
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import obstacle_clearance, obstacle_path, reference_states
+from paced5g_control.nmpc import FAR_AWAY, obstacle_clearance, obstacle_path, reference_states
 from paced5g_control.solvers import DEFAULT_SOLVER, make_solver
+
+BOUND_TOL = 1e-5   # solver results this close to a bound are clipped onto it, farther is a failure
 
 
 class NmpcOptimizer:
@@ -61,12 +63,12 @@ class NmpcOptimizer:
     def _obstacle(self, req):
         if not req.obstacle_active:
             self._count("obstacle_inactive")
-            return np.full((self.cfg.horizon + 1, 3), 1e3), False
+            return np.full((self.cfg.horizon + 1, 3), FAR_AWAY), False
         p, v = req.obstacle_pos, req.obstacle_vel
         ok = p is not None and v is not None and np.all(np.isfinite(p)) and np.all(np.isfinite(v))
         if not ok:
             self._count("invalid_obstacle")
-            return np.full((self.cfg.horizon + 1, 3), 1e3), False
+            return np.full((self.cfg.horizon + 1, 3), FAR_AWAY), False
         return obstacle_path(p, v, self.cfg), True
 
     def solve(self, req):
@@ -94,8 +96,9 @@ class NmpcOptimizer:
         U = np.minimum(np.maximum(out.U, self.cfg.u_min), self.cfg.u_max)   # off by < BOUND_TOL: onto the bounds
         self._count("optimal" if req.compensated else "uncompensated")
         viol, dmin = obstacle_clearance(out.X, obs, active, self.cfg)
-        return MpcResult(True, u, self.solver_name, out.status, "", out.iterations, out.solve_time, out.cpu_time,
-                         out.cost, viol, dmin, out.X[:, 0:3].copy(), U, self.counters)
+        return MpcResult(solved=True, u=u, solver=self.solver_name, status=out.status, iterations=out.iterations,
+                         solve_time=out.solve_time, cpu_time=out.cpu_time, cost=out.cost, obstacle_violation=viol,
+                         min_obstacle_distance=dmin, predicted_positions=out.X[:, 0:3].copy(), u_plan=U)
 
     def _check(self, out, u_prev):
         """Why a solver output must not be used, or ''."""
@@ -118,7 +121,7 @@ class NmpcOptimizer:
         solver output that was refused, for its timing and iteration count."""
         self._count(reason)
         self._count("unsolved")
-        res = MpcResult(False, solver=self.solver_name, status=status, reason=reason, counters=self.counters)
+        res = MpcResult(False, solver=self.solver_name, status=status, reason=reason)
         if out is not None:
             res.iterations, res.solve_time, res.cpu_time, res.cost = out.iterations, out.solve_time, out.cpu_time, \
                 out.cost

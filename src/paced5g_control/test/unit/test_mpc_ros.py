@@ -90,11 +90,15 @@ def test_malformed_request_arrays_are_rejected_by_the_optimizer():
     assert not res.solved and res.reason == "invalid_state"
     m.x0 = [0.0] * 8
     m.reference = [0.0] * (9 * NMPC.horizon + 4)       # not whole rows
-    m.obstacle_active, m.obstacle = True, [1.0, 2.0]   # too short: no obstacle
+    m.obstacle_active, m.obstacle = True, [1.0, 2.0]   # too short: an invalid obstacle, counted
     req = mpc_ros.request_from_msg(m)
-    assert not req.obstacle_active
-    res = NmpcOptimizer(NMPC, MODEL).solve(req)
+    assert req.obstacle_active and np.all(np.isnan(req.obstacle_pos)) and np.all(np.isnan(req.obstacle_vel))
+    opt = NmpcOptimizer(NMPC, MODEL)
+    res = opt.solve(req)
     assert not res.solved and res.reason == "invalid_reference"
+    m.reference = [0.0] * (9 * (NMPC.horizon + 1))      # whole rows (a reference at the origin)
+    opt.solve(mpc_ros.request_from_msg(m))
+    assert opt.counters["invalid_obstacle"] == 1 and opt.counters["obstacle_inactive"] == 0
 
 
 def test_diagnostics_without_an_answer():

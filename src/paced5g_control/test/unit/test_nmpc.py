@@ -10,11 +10,11 @@ from paced5g_control.contract import MpcRequest  # noqa: E402
 from paced5g_control.model import dynamics, integrate  # noqa: E402
 from paced5g_control.nmpc import NmpcProblem, obstacle_path, reference_states  # noqa: E402
 from paced5g_control.params import ModelParams, NmpcConfig  # noqa: E402
-from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
+from paced5g_control.solver_guard import BOUND_TOL, NmpcOptimizer  # noqa: E402
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
 
 MODEL = ModelParams()
-TOL = 1e-5   # = contract.BOUND_TOL
+TOL = BOUND_TOL
 
 
 def hover_request(cfg, p=(0.0, 1.0, 0.8), x0=None, **kw):

@@ -14,6 +14,7 @@ import pytest
 
 from paced5g_control import config_files as F
 from paced5g_control import params as P
+from paced5g_control.mpc_core import MpcCore
 from paced5g_msgs.crazyflie_cmd import pwm_to_thrust
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -22,10 +23,9 @@ CONFIG = os.path.join(PKG_DIR, "config")
 
 # Fields that are deliberately not in the files, and shipped keys that are no field.
 NOT_SHIPPED = {
-    "nmpc": {"transcription",                 # chosen by the solver back-end (solvers.py)
-             "thrust_min", "thrust_max"},     # shipped as thrust_*_pwm, converted to newtons
+    "nmpc": {"transcription"},                # chosen by the solver back-end (solvers.py)
 }
-SHIPPED_NOT_FIELDS = {"nmpc": {"thrust_min_pwm", "thrust_max_pwm"}}
+SHIPPED_NOT_FIELDS = {}
 # Defaults that are not the shipped value, and why.
 DEFAULT_DIFFERS = {
     ("optimizer", "solvers"),   # the back-ends' option mappings; their defaults live in solvers.py
@@ -124,8 +124,9 @@ def test_node_params_reads_the_declared_sections_and_warns_on_a_missing_one():
     assert set(got) == {"mpc", "nmpc", "uav_model"}
     assert got["mpc"].wait_for_state == 0.01 and got["nmpc"].horizon == 20 and got["uav_model"] == P.ModelParams()
     assert warnings == ["mpc: no uav_model parameters (config/model.yaml), using the defaults"]
-    with pytest.raises(ValueError, match="wait_for_state"):
-        F.node_params("mpc", lambda name, default: {"~": {"wait_for_state": 0.05}}.get(name, default))
+    bad = F.node_params("mpc", lambda name, default: {"~": {"wait_for_state": 0.05}}.get(name, default))
+    with pytest.raises(ValueError, match="wait_for_state"):   # the node builds its core from these at start
+        MpcCore(bad["mpc"], bad["nmpc"], bad["uav_model"])
 
 
 def test_shipped_rejects_a_file_with_another_section(tmp_path):

@@ -4,11 +4,12 @@ Every package's parameter sets derive from :class:`Params` (or call :func:`from_
 unknown key is an error naming the section (a typo never falls back to a default silently),
 each value is cast like its field's default, and ``check()`` validates ranges after the cast.
 
-Casting by the field's default: bool stays bool (no 0/1 or "true" guessing), int must be
-integral, float must be finite unless the default is not (a decimal string such as "0.3" is read
-as its number for both), str is str, a tuple of numbers keeps its length
-(unless the default is empty), a nested :class:`Params` is built from its own mapping, and
-lists/dicts/None pass through as copies.
+Casting by the field's default: bool stays bool (no 0/1 guessing), int must be integral, float
+must be finite unless the default is not; a quoted scalar as ``rosparam set`` stores it ("0.3",
+"true") is read as its value. str is str, a tuple of numbers keeps its length
+(unless the default is empty), a nested :class:`Params` is built from its own mapping, a
+list or dict field takes a list or a mapping (copied), and a field without a default takes
+anything.
 """
 import copy
 import dataclasses
@@ -24,19 +25,22 @@ def _field_default(f):
     return dataclasses.MISSING
 
 
-def _numeric_string(value):
-    """float of a decimal string ("0.3": what ``rosparam set`` of a quoted value stores), else value."""
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
+def _from_string(value, default):
+    """A quoted scalar as ``rosparam set`` stores it: "0.3" for a number, "true"/"false" for a
+    bool; anything else unchanged (the cast then says what is wrong)."""
+    if not isinstance(value, str):
+        return value
+    if isinstance(default, bool):
+        return {"true": True, "false": False}.get(value.strip().lower(), value)
+    try:
+        return float(value)
+    except ValueError:
+        return value
 
 
 def _cast(value, default, where):
-    if isinstance(default, numbers.Real) and not isinstance(default, bool):
-        value = _numeric_string(value)
+    if isinstance(default, numbers.Real):   # bool is one too
+        value = _from_string(value, default)
     if isinstance(default, Params):
         return type(default).from_dict(value, where)
     if isinstance(default, bool):
@@ -68,6 +72,9 @@ def _cast(value, default, where):
         if not all(math.isfinite(x) for x in v):
             raise ValueError("%s must be finite, got %r" % (where, value))
         return v
+    if isinstance(default, (list, dict)) and not isinstance(value, type(default)):
+        raise ValueError("%s must be a %s, got %r" % (where, "list" if isinstance(default, list) else "mapping",
+                                                       value))
     return copy.deepcopy(value)
 
 

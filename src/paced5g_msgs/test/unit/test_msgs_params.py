@@ -39,13 +39,33 @@ def test_casts_like_the_defaults():
     assert p.options == {"k": [1]}
 
 
-def test_a_decimal_string_is_read_as_its_number_but_a_bool_string_is_not():
-    p = Outer.from_dict({"rate": "0.3", "count": "4"})
-    assert p.rate == 0.3 and p.count == 4 and isinstance(p.count, int)
+def test_a_quoted_scalar_is_read_as_its_value():
+    p = Outer.from_dict({"rate": "0.3", "count": "4", "enabled": "false"})
+    assert p.rate == 0.3 and p.count == 4 and isinstance(p.count, int) and p.enabled is False
+    assert Outer.from_dict({"enabled": "True"}).enabled is True
     with pytest.raises(ValueError, match="whole number"):
         Outer.from_dict({"count": "4.5"})
     with pytest.raises(ValueError, match="true or false"):
-        Outer.from_dict({"enabled": "true"})
+        Outer.from_dict({"enabled": "yes"})
+
+
+@pytest.mark.parametrize("bad, word", [({"options": ["a"]}, "must be a mapping"),
+                                       ({"options": "k=1"}, "must be a mapping")])
+def test_a_mapping_field_takes_only_a_mapping(bad, word):
+    with pytest.raises(ValueError, match=word):
+        Outer.from_dict(bad)
+
+
+@dataclasses.dataclass
+class Flags(Params):
+    SECTION = "flags"
+    flags: list = dataclasses.field(default_factory=lambda: ["-O1"])
+
+
+def test_a_list_field_refuses_a_string():
+    assert Flags.from_dict({"flags": ["-O2", "-g"]}).flags == ["-O2", "-g"]
+    with pytest.raises(ValueError, match="flags.flags must be a list"):
+        Flags.from_dict({"flags": "-O2"})
 
 
 def test_empty_and_none_give_defaults():

@@ -17,6 +17,7 @@ event queue on one simulated clock:
 
 ``run(cfg)`` returns a LoopResult with the time series and the metrics the benchmarks print.
 """
+import dataclasses
 import heapq
 import math
 from dataclasses import dataclass, field
@@ -27,17 +28,33 @@ from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.model import rk4_step
 from paced5g_control.mpc_core import MpcCore, ReferenceInput, state_input
 from paced5g_control.odometry import OdometrySample
-from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig, TrajectoryConfig
+from paced5g_control.params import EstimatorConfig, ModelParams, MpcConfig, NmpcConfig, TrajectoryConfig
 from paced5g_control.solver_guard import NmpcOptimizer
 from paced5g_control.trajectory import make_shape, sample_horizon
 from paced5g_msgs.crazyflie_cmd import command_to_twist_fields
 from paced5g_msgs.modes import SOLVED_MODES
+from paced5g_msgs.params import Params
 from paced5g_msgs.rotations import quaternion_to_euler_zyx
 from paced5g_sim.obstacle import Ball, Throw
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.sim import CrazyflieSim, load_config
 
 UNSTABLE_ERROR = 1.0  # [m] a tracking error beyond this ends the run as diverged
+
+
+@dataclass
+class Crossing(Params):
+    """A ball thrown to pass through the reference at ``t_cross`` (the closed loop's obstacle)."""
+
+    SECTION = "obstacle"
+
+    t_cross: float = 4.0                   # when it crosses the reference point [s]
+    offset: tuple = (1.5, 0.0, -0.2)       # launch point minus that point [m]
+    lead_time: float = 0.8                 # launched this long before the crossing [s]
+
+    def check(self):
+        if not self.lead_time > 0:
+            raise ValueError("obstacle.lead_time must be positive")
 
 
 @dataclass
@@ -52,7 +69,7 @@ class LoopConfig:
     dt: float = 0.001                 # plant step [s]
     odom_rate: float = 100.0          # [Hz] (model plant; the sim has its own mocap rate)
     trajectory: dict = field(default_factory=lambda: {"shape": "fast_circle"})  # TrajectoryConfig mapping
-    obstacle: dict = None             # {"t_cross": s, "offset": [m, m, m], "lead_time": s}
+    obstacle: dict = None             # a Crossing mapping ({"t_cross": s, "offset": [m]*3, "lead_time": s})
     solver: str = "rti_hpipm"
     solver_options: dict = field(default_factory=dict)
     nmpc: dict = field(default_factory=dict)
@@ -143,12 +160,16 @@ def _make_plant(cfg, model, p_start):
 
 
 def _estimator(cfg, model):
-    est_cfg = dict(cfg.estimator)
+    """The estimator core: ``cfg.estimator`` typed, ``cfg.predictor`` where it says nothing."""
+    given = set(cfg.estimator or {})
+    est = EstimatorConfig.from_dict(cfg.estimator)
     if cfg.predictor == "none":
-        est_cfg.setdefault("compensation", False)
-    else:
-        est_cfg.setdefault("predictor", cfg.predictor)
-    return StateEstimatorCore(model, est_cfg)
+        if "compensation" not in given:
+            est = dataclasses.replace(est, compensation=False)
+    elif "predictor" not in given:
+        est = dataclasses.replace(est, predictor=cfg.predictor)
+    est.check()
+    return StateEstimatorCore(model, est)
 
 
 class _Flight:
@@ -169,9 +190,8 @@ class _Flight:
         self.plant = _make_plant(cfg, model, self.shape(0.0)[0])
         self.ball = None
         if cfg.obstacle:
-            ob = cfg.obstacle
-            self.ball = crossing_ball(self.shape(ob["t_cross"])[0], ob["t_cross"], ob.get("offset", (1.5, 0.0, -0.2)),
-                                      ob.get("lead_time", 0.8), model.gravity)
+            ob = Crossing.from_dict(cfg.obstacle)
+            self.ball = crossing_ball(self.shape(ob.t_cross)[0], ob.t_cross, ob.offset, ob.lead_time, model.gravity)
         self.events, self.order = [], 0
         self.next_tick = 0.0
         self.odom_every = max(1, int(round(1.0 / (cfg.odom_rate * self.plant.dt))))

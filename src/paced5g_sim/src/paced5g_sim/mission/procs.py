@@ -42,10 +42,10 @@ def wait_for(predicate, timeout, what, interval=0.05):
         raise TimeoutError("timed out after %.0f s waiting for %s" % (timeout, what))
 
 
-def start(argv, env, log_path):
-    """Start ``argv`` with ``env`` in a new session, stdout and stderr appended to ``log_path``
-    (a restarted process adds to its predecessor's log)."""
-    with open(log_path, "ab") as log:
+def start(argv, env, log_path, append=True):
+    """Start ``argv`` with ``env`` in a new session, stdout and stderr to ``log_path``, appended
+    (a restarted process adds to its predecessor's log) or, with ``append`` False, from empty."""
+    with open(log_path, "ab" if append else "wb") as log:
         return subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
 
@@ -79,7 +79,10 @@ def stop(proc, timeouts=STOP_TIMEOUTS):
         except (ProcessLookupError, PermissionError):
             pass
     if proc.poll() is None:
-        proc.wait(timeout=5.0)
+        try:
+            proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:   # unkillable (stuck in the kernel): say so, go on
+            pass
     wait_until(lambda: not left(), 5.0, 0.05)
     return proc.returncode
 
@@ -107,13 +110,17 @@ class ProcessGroup:
     def __init__(self, log_dir):
         self.log_dir = log_dir
         self.procs = []  # (name, Popen)
+        self._started = set()   # names started before: their log is appended to, not replaced
         os.makedirs(log_dir, exist_ok=True)
 
     def log_path(self, name):
         return os.path.join(self.log_dir, name + ".log")
 
     def start(self, name, argv, env=None):
-        proc = start(argv, env, self.log_path(name))
+        """Start a named process; the first start of a name in this group begins a fresh log (a
+        re-run into the same directory never shows the last run's tail), a restart appends."""
+        proc = start(argv, env, self.log_path(name), append=name in self._started)
+        self._started.add(name)
         self.procs.append((name, proc))
         return proc
 
@@ -141,8 +148,16 @@ class ProcessGroup:
         raise KeyError(name)
 
     def stop_all(self):
+        """Stop every process, newest first, even when stopping one of them fails; then raise
+        the first failure."""
+        first = None
         while self.procs:
-            self.stop(self.procs[-1][0])
+            try:
+                self.stop(self.procs[-1][0])
+            except Exception as e:  # noqa: BLE001 - the others must still be stopped
+                first = first or e
+        if first is not None:
+            raise first
 
     def __enter__(self):
         return self
