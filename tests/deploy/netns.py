@@ -21,13 +21,11 @@ class HarnessError(RuntimeError):
     """A pod did not come up, a probe did not answer, or the wiring is not as configured."""
 
 
-
 def sh(*argv, check=True):
     res = subprocess.run(list(argv), capture_output=True, text=True)
     if check and res.returncode != 0:
         raise HarnessError("%s: %s" % (" ".join(argv), res.stderr.strip()))
     return res
-
 
 
 class Netns:
@@ -95,7 +93,6 @@ class Netns:
             sh("ip", "netns", "del", ns, check=False)
             shutil.rmtree(os.path.join("/etc/netns", ns), ignore_errors=True)
         self.names = []
-
 
 
 def exec_prefix(ns):

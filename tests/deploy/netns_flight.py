@@ -108,15 +108,16 @@ def score(run_dir, report):
     """The integration test's numbers from the recorded run (the report's metric functions)."""
     from paced5g_sim.report import metrics
 
-    rms = metrics.tracking_rms(run_dir)
-    est = metrics.estimation_rms(run_dir)
+    run = metrics.load_run(run_dir)      # the bags read once for the four numbers
+    rms = metrics.tracking_rms(run)
+    est = metrics.estimation_rms(run)
     if rms is None:
         raise HarnessError("no tracking error computable from %s (bags: %s)" % (run_dir, os.listdir(run_dir)))
     report["tracking_rms_euc"] = rms["euc"]
     report["tracking"] = {k: rms[k] for k in ("x", "y", "z", "euc", "n")}
     report["estimation_rms_euc"] = est["euc"] if est else None
-    report["delay"] = metrics.delay_summary(run_dir)
-    report["command_rate"] = metrics.command_rate(run_dir)
+    report["delay"] = metrics.delay_summary(run)
+    report["command_rate"] = metrics.command_rate(run)
     report["run_dir"] = run_dir
 
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from paced5g_msgs.params import Params, from_mapping
 from paced5g_sim.link_delay import make_delay
 from paced5g_sim.link_loss import Outages, make_loss
-from paced5g_sim.link_stats import ChannelStats
+from paced5g_sim.link_stats import ChannelStats, HistogramParams
 
 
 def _rng(seed, *purpose):
@@ -144,7 +144,7 @@ class LinkProfile(Params):
     down: dict = None
     name: str = ""                  # default: the file's name
     description: str = ""
-    histogram: dict = field(default_factory=dict)   # {max: [s], bins: n}; default DEFAULT_HISTOGRAM
+    histogram: HistogramParams = field(default_factory=HistogramParams)   # {max: [s], bins: n}
     base_dir: str = field(default="", init=False)   # a trace file's path is relative to the profile
 
     def check(self):

@@ -4,8 +4,10 @@ The histograms are fixed-bin so the relay can keep them at 1,000 datagrams/s for
 growing; the quantiles are bin edges, good to a bin width (2 ms for delays, 10 us for errors).
 """
 import math
+from dataclasses import dataclass
 
-DEFAULT_HISTOGRAM = {"max": 0.3, "bins": 150}   # applied-delay histogram: 2 ms bins up to 300 ms
+from paced5g_msgs.params import Params
+
 ERROR_BIN = 1e-5                                 # delivery-error histogram: 10 us bins ...
 ERROR_BINS = 2000                                # ... up to 20 ms (beyond: the overflow bin)
 
@@ -63,17 +65,32 @@ class Running:
         return math.sqrt(self._m2 / self.n) if self.n > 1 else 0.0
 
 
+@dataclass
+class HistogramParams(Params):
+    """A profile's ``histogram`` of applied delays: ``bins`` fixed bins up to ``max`` [s]."""
+
+    SECTION = "link profile histogram"
+
+    max: float = 0.3      # 2 ms bins up to 300 ms by default
+    bins: int = 150
+
+    def check(self):
+        if not (self.max > 0 and self.bins >= 1):
+            raise ValueError("%s: max must be > 0 and bins >= 1, got %r, %r" % (self.SECTION, self.max, self.bins))
+
+
 class ChannelStats:
     COUNTERS = ("received", "delivered", "dropped_loss", "dropped_outage", "dropped_no_peer", "dropped_send_error",
                 "duplicated", "reordered", "delayed", "held_in_order")
 
     def __init__(self, histogram=None):
-        h = dict(DEFAULT_HISTOGRAM, **(histogram or {}))
+        """``histogram``: HistogramParams, or its mapping (None: the defaults)."""
+        h = histogram if isinstance(histogram, HistogramParams) else HistogramParams.from_dict(histogram)
         self.c = dict.fromkeys(self.COUNTERS, 0)
         self.delay = Running()            # applied delay: departure - arrival, as measured [s]
         self.scheduled = Running()        # drawn delay (after FIFO holding) [s]
         self.error = Running()            # departure - scheduled departure [s]
-        self.hist = Histogram(0.0, float(h["max"]), int(h["bins"]))
+        self.hist = Histogram(0.0, h.max, h.bins)
         self.err_hist = Histogram(0.0, ERROR_BIN * ERROR_BINS, ERROR_BINS)
 
     def as_dict(self):

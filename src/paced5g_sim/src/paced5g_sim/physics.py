@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 from paced5g_msgs.crazyflie_cmd import PWM_MAX, pwm_to_motor_thrust
 from paced5g_msgs.params import Params
-from paced5g_msgs.rotations import euler_zyx_to_quaternion, quaternion_to_euler_zyx
+from paced5g_msgs.rotations import quaternion_to_euler_zyx
 
 IP, IV, IQ, IW, IR = 0, 3, 6, 10, 13
 NSTATE = 17
@@ -149,12 +149,6 @@ def rk4_step(s, omega_cmd, p, dt):
 def euler_zyx(s):
     """(roll, pitch, yaw) [rad] of the state's attitude (stored w, x, y, z), ZYX convention."""
     return quaternion_to_euler_zyx(s[7], s[8], s[9], s[6])
-
-
-def quat_from_euler(roll, pitch, yaw):
-    """Quaternion (w, x, y, z), the state's order, of ZYX Euler angles [rad]."""
-    x, y, z, w = euler_zyx_to_quaternion(roll, pitch, yaw)
-    return w, x, y, z
 
 
 def mix(thrust_per_motor, tx, ty, tz, p):

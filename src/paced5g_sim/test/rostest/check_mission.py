@@ -62,7 +62,7 @@ class MissionTest(unittest.TestCase):
         for spec_d in cls.p["runs"]:
             spec = mission.RunSpec(**dict(dict(hold=hold), **spec_d))
             lap = mission.lap_time(spec.shape)  # the shipped trajectory's, e.g. fast circle 1 m at 0.5 m/s
-            spec.duration = spec.duration or hold + 2.0 + lap + 1.0
+            spec.duration = spec.duration or spec.flight_time() + 1.0   # hold + the lap + 2 s, and 1 s more
             d = os.path.join(cls.out, spec.name)
             record = bool(spec_d.get("compensation", True))
             cls.rec.recording = False

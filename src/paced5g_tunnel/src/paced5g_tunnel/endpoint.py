@@ -29,7 +29,6 @@ from paced5g_tunnel.fragment import Reassembler, split
 from paced5g_tunnel.policy import LatestOnly, TokenBucket
 from paced5g_tunnel.session import PeerSessions, random_u64
 from paced5g_tunnel.stats import Stats
-from paced5g_tunnel.udp import format_address
 
 Delivery = namedtuple("Delivery", "session number time_ns addr")
 
@@ -192,7 +191,7 @@ class Endpoint:
                 self._handle(data, addr, now)
             except Exception:  # a bug, not an input: keep running, count it, say where
                 self.stats.drops["internal_error"] += 1
-                self.log.exception("tunnel: internal error on a datagram from %s", format_address(addr))
+                self.log.exception("tunnel: internal error on a datagram from %s", udp.format_address(addr))
 
     def _handle(self, data, addr, now):
         opened = self._open(data, now)
@@ -315,7 +314,7 @@ class Endpoint:
             if not self._mismatch_logged:
                 self._mismatch_logged = True
                 self.log.error("tunnel: the peer at %s has a different topic table (ids, names, types or "
-                               "directions differ); refusing its traffic", format_address(addr))
+                               "directions differ); refusing its traffic", udp.format_address(addr))
             return
         st.control_received += 1
         if c.challenge:
@@ -344,14 +343,14 @@ class Endpoint:
         if old is not None:
             self.reasm.discard_where(lambda key: key[0] == old.sid, "session_retired")
         self.log.info("tunnel: %s peer session %016x confirmed from %s%s", self.role, s.sid,
-                      format_address(addr), " (replaces %016x)" % old.sid if old is not None else "")
+                      udp.format_address(addr), " (replaces %016x)" % old.sid if old is not None else "")
 
     def _heard_from(self, addr, now):
         self.peer_last_seen = now
         if self.role == "edge" and addr != self.peer_addr:
             if self.peer_addr is not None:
-                self.log.info("tunnel: peer moved from %s to %s", format_address(self.peer_addr),
-                              format_address(addr))
+                self.log.info("tunnel: peer moved from %s to %s", udp.format_address(self.peer_addr),
+                              udp.format_address(addr))
             self.peer_addr = addr
 
     # ------------------------------------------------------------------ timers
@@ -380,7 +379,7 @@ class Endpoint:
         with self._rx_lock:
             confirmed = self.sessions.current is not None
             seen = -1.0 if self.peer_last_seen is None else now - self.peer_last_seen
-            peer = format_address(self.peer_addr) if confirmed else ""
+            peer = udp.format_address(self.peer_addr) if confirmed else ""
             return self.stats.snapshot(now, peer, seen, self.reasm.pending_by_topic())
 
     # ------------------------------------------------------------------ the receive thread

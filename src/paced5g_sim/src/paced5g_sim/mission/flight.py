@@ -1,5 +1,5 @@
 """The pieces of one flight over the emulated link, shared by the mission runner and the
-deployment harness (tests/deploy/flight.py) (ROS-free).
+deployment harness (tests/deploy/netns_flight.py) (ROS-free).
 
 A flight is: the link emulator between the onboard tunnel and the edge's, a recorder per graph
 (topics from paced5g_sim.topics), the onboard side (paced5g_sim's onboard.launch), on the one

@@ -12,6 +12,7 @@ so it runs from any Python of the sourced workspace.
 import math
 import os
 import socket
+import time
 import xmlrpc.client
 from dataclasses import asdict, dataclass, field
 
@@ -111,12 +112,12 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
         edge_args.update(spec.extra_edge_args)
         fl.edge(sites["edge"], edge_args)
         took = fl.wait_live(live_timeout)
-        use0 = pg.usage()
+        use0, t_use0 = pg.usage(), time.monotonic()   # CPU over the same span as its divisor
         log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, took, spec.flight_time()))
         if on_live:
             on_live()
         fl.fly(spec.flight_time())
-        meta["resources"] = _resources(use0, pg.usage(), fl.meta["end_wall_time"] - fl.meta["live_wall_time"])
+        meta["resources"] = _resources(use0, pg.usage(), time.monotonic() - t_use0)
         fl.close_bags()
     return fl.write_run(meta)  # after the link emulator's exit: its final counters
 
