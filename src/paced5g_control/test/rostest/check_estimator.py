@@ -2,12 +2,19 @@
 """rostest node: a scripted drone + link for state_estimator, and the checks on what it publishes.
 
 It publishes ``cmd_stamped`` at 30 Hz (hover commands), loops each one back on ``cmd_old`` after
-``~delay`` seconds (edge clock), and publishes ``uav/odometry`` at 100 Hz for a drone flying at a
+``~delay`` seconds (edge clock; every OUTLIER_EVERY-th one OUTLIER_EXTRA later, which the
+estimator's outlier gate must reject), and publishes ``uav/odometry`` at 100 Hz for a drone flying at a
 constant velocity (every 25th odometry is NaN) and ``obstacle/odometry`` for a free-falling
 obstacle that turns inactive after ``~obstacle_active_for`` seconds.
 
+The delay checks hold the estimator to the loop-back delays this node actually realised and to
+eq. 5 message by message, not to the scripted delay within a tolerance: on a loaded machine this
+node and the estimator stall, and a stall is a real delay sample (a CI run failed in this test
+when it compared with the scripted delay).
+
 Parameters: ~delay [s], ~compensation (what the estimator under test was configured with).
 """
+import bisect
 import math
 import threading
 import unittest
@@ -23,6 +30,7 @@ V = (0.5, -0.25, 0.0)      # UAV velocity [m/s]
 OB_P, OB_V = (1.0, 0.0, 1.0), (-2.0, 0.0, 3.0)
 G = 9.81
 TIMEOUT = 20.0
+OUTLIER_EVERY, OUTLIER_EXTRA = 40, 0.2   # every 40th loop-back is held 200 ms longer (a link hiccup)
 
 
 class Source:
@@ -37,6 +45,7 @@ class Source:
         self.pub_uav = rospy.Publisher("uav/odometry", Odometry, queue_size=50)
         self.pub_ob = rospy.Publisher("obstacle/odometry", Odometry, queue_size=50)
         self.sent = {}        # odometry stamp (sec) -> (position, velocity) of the valid ones
+        self.looped = {}      # command seq -> its loop-back delay as realised here [s]
         self.nan_sent = 0
         self.t0 = None
 
@@ -58,10 +67,13 @@ class Source:
                 c = ControlStamped(seq=seq, thrust=self.hover_thrust, duration=1.0 / 30)
                 c.header.stamp = rospy.Time.from_sec(now)
                 self.pub_cmd.publish(c)
-                pending.append((now + self.delay, c))
+                extra = OUTLIER_EXTRA if seq % OUTLIER_EVERY == 0 else 0.0
+                bisect.insort(pending, (now + self.delay + extra, seq, c))
                 next_cmd += 1.0 / 30
             while pending and pending[0][0] <= now:
-                self.pub_old.publish(pending.pop(0)[1])
+                c = pending.pop(0)[2]
+                self.looped[c.seq] = rospy.get_time() - c.header.stamp.to_sec()
+                self.pub_old.publish(c)
             if now >= next_odom:
                 n_odom += 1
                 self._odometry(now, n_odom)
@@ -83,6 +95,10 @@ class Source:
                    [OB_V[0], 0.0, OB_V[2] - G * tf])
         ob.pose.covariance[0] = 0.0 if t < self.obstacle_active_for else -1.0
         self.pub_ob.publish(ob)
+
+
+def _median(values):
+    return sorted(values)[len(values) // 2]
 
 
 def _odom(stamp, p, v):
@@ -139,12 +155,48 @@ class EstimatorTest(unittest.TestCase):
             uav, obstacle, delays = list(self.uav), list(self.obstacle), list(self.delays)
             diag = self._diag()
 
-        # tau_hat converges to the scripted loop-back delay (plus ROS transport: a few ms)
+        # On a loaded machine this node's loop (and the estimator's callbacks) can stall: the
+        # loop-back delays actually realised, not the scripted one, are what the estimator saw.
+        # Each DelayEstimate says whether its own sample was folded in (samples went up by one)
+        # or rejected (rejected went up by one); eq. 5 is checked message by message.
+        self.assertEqual((delays[0].samples, delays[0].rejected), (1, 0), "the first loop-back was missed")
+        accepted, rejected, lost = [delays[0]], [], 0
+        for prev, d in zip(delays, delays[1:]):
+            self.assertEqual(d.method, "cumulative")
+            if (d.samples, d.rejected) == (prev.samples + 1, prev.rejected):
+                accepted.append(d)
+                # eq. 5: tau_hat(k+1) = tau_hat(k) + (tau_new - tau_hat(k)) / (k+1)
+                self.assertAlmostEqual(d.tau_hat, prev.tau_hat + (d.tau_new - prev.tau_hat) / d.samples, delta=1e-12)
+            elif (d.samples, d.rejected) == (prev.samples, prev.rejected + 1):
+                rejected.append(d)
+                self.assertEqual(d.tau_hat, prev.tau_hat)
+            else:  # a DelayEstimate dropped on the way (a stalled subscriber): this pair says nothing
+                lost += 1
+        self.assertLessEqual(lost, 2, "DelayEstimates lost on the way")
+        looped = [self.source.looped[d.cmd_seq] for d in delays]
+        self.assertAlmostEqual(_median(looped), self.delay, delta=0.005)   # most loop-backs: as scripted
+        median = _median([d.tau_new for d in delays])
+        # only real outliers are rejected (the gate: 6 robust sigmas, at least 6 x 10 ms)
+        for d in rejected:
+            self.assertGreater(abs(d.tau_new - median), 0.05, "a plausible sample was rejected")
+        hiccups = [d.cmd_seq for d in delays if d.cmd_seq % OUTLIER_EVERY == 0]
+        self.assertGreaterEqual(len(hiccups), 2)
+        self.assertLessEqual(set(hiccups), {d.cmd_seq for d in rejected}, "a held loop-back was folded in")
+        # and every sample far off (a held loop-back, a long stall of either node) is rejected
+        for d in delays[10:]:
+            if abs(d.tau_new - median) > 0.1:
+                self.assertIn(d, rejected, "a sample %.0f ms off the median was folded in"
+                              % (1e3 * (d.tau_new - median)))
+        # each sample is the realised loop-back plus ROS transport on loopback (>= 0, ms)
+        transport = [d.tau_new - t for d, t in zip(delays, looped)]
+        self.assertGreaterEqual(min(transport), -1e-3)
+        self.assertLess(_median(transport), 0.02)
         last = delays[-1]
-        self.assertEqual(last.method, "cumulative")
-        self.assertAlmostEqual(last.tau_hat, self.delay, delta=0.01)
-        self.assertEqual(last.rejected, 0)
-        self.assertAlmostEqual(sum(d.tau_new for d in delays) / len(delays), last.tau_hat, delta=1e-6)  # eq. 5
+        # tau_hat, eq. 5's mean of the accepted samples: their realised loop-back plus transport
+        mean_looped = sum(self.source.looped[d.cmd_seq] for d in accepted) / len(accepted)
+        self.assertGreaterEqual(last.tau_hat, mean_looped - 1e-3)
+        self.assertLess(last.tau_hat, mean_looped + 0.02)
+        tau_hats = [(d.header.stamp.to_sec(), d.tau_hat) for d in delays]
 
         finite = [math.isfinite(a) for m in uav for a in (m.position.x, m.position.y, m.position.z, m.velocity.x,
                                                           m.velocity.y, m.velocity.z, m.roll, m.pitch, m.tau)]
@@ -163,7 +215,11 @@ class EstimatorTest(unittest.TestCase):
             if self.compensation:
                 self.assertEqual(m.predictor, "rollout")
                 self.assertGreater(m.last_cmd_seq, 0)
-                self.assertAlmostEqual(m.tau, self.delay + age, delta=0.012)
+                # tau = tau_hat + age, with the tau_hat of the latest loop-back folded in before the
+                # prediction: that of the last one that arrived before it, or (still waiting for the
+                # estimator's lock then) the one before that
+                before = [th for t, th in tau_hats if t <= m.header.stamp.to_sec()][-2:]
+                self.assertLess(min(abs(m.tau - age - th) for th in before), 1e-6)
                 # hover commands at level attitude: only drag acts, v(t) = v exp(-A t)
                 for a, b, vi, k in zip(p, p_meas, v, self.drag):
                     self.assertAlmostEqual(a, b + vi * (1 - math.exp(-k * m.tau)) / k, delta=1e-5)
