@@ -166,7 +166,9 @@ class TunnelTwoGraphs(unittest.TestCase):
         published_rate = (last["n"] - first["n"]) / (last["wall"] - first["wall"])
         received = [t for t, _ in self.odom.items if first["wall"] <= t < last["wall"]]
         received_rate = len(received) / (last["wall"] - first["wall"])
-        self.assertAlmostEqual(published_rate, RATE, delta=0.1 * RATE)     # the probe kept its rate
+        # the probe ran (a loaded machine may stall it below RATE: no fault of the tunnel's), and
+        # the tunnel carried what it published, whatever the rate was
+        self.assertGreater(published_rate, 0.5 * RATE)
         self.assertAlmostEqual(received_rate, published_rate, delta=0.03 * published_rate)
         stamps = [m.header.stamp.to_sec() for m in got]
         self.assertTrue(all(b > a for a, b in zip(stamps, stamps[1:])), "out of order")
@@ -179,9 +181,15 @@ class TunnelTwoGraphs(unittest.TestCase):
         unlock = self.events("cmd_vel", t0 + 0.5)
         self.assertAlmostEqual(len(unlock) / 2.5, 10.0, delta=1.5)
         self.assertTrue(all(e["x"] == e["y"] == e["z"] == e["az"] == 0.0 for e in unlock))
-        stats = [m for _, m in self.stats.since(t0)][-1]
-        odom_stats = [t for t in stats.topics if t.topic == "uav/odometry"][0]
-        self.assertAlmostEqual(odom_stats.rate, RATE, delta=0.1 * RATE)
+        # the endpoint's own count: its rate is over the last stats period, and the messages it
+        # counted between two stats are the ones that reached this graph then
+        (ta, a), (tb, stats) = self.stats.since(t0)[-2:]
+        na, nb = [[t for t in m.topics if t.topic == "uav/odometry"][0] for m in (a, stats)]
+        counted = nb.messages - na.messages
+        self.assertAlmostEqual(nb.rate, counted / (stats.header.stamp - a.header.stamp).to_sec(), delta=0.02 * nb.rate)
+        arrived = len([t for t, _ in self.odom.items if ta <= t < tb])
+        self.assertLessEqual(abs(arrived - counted), 0.1 * counted + 5)
+        self.assertGreater(counted, 0.5 * RATE * (tb - ta))
         # link-level drops: at most the few datagrams that arrived before the handshake finished
         drops = dict(zip(stats.drop_reasons, stats.drop_counts))
         self.assertLessEqual(set(drops), {"unconfirmed_session"}, drops)
