@@ -190,12 +190,12 @@ class EstimatorTest(unittest.TestCase):
         # each sample is the realised loop-back plus ROS transport on loopback (>= 0, ms)
         transport = [d.tau_new - t for d, t in zip(delays, looped)]
         self.assertGreaterEqual(min(transport), -1e-3)
-        self.assertLess(_median(transport), 0.02)
+        self.assertLess(_median(transport), 0.01)
         last = delays[-1]
         # tau_hat, eq. 5's mean of the accepted samples: their realised loop-back plus transport
         mean_looped = sum(self.source.looped[d.cmd_seq] for d in accepted) / len(accepted)
         self.assertGreaterEqual(last.tau_hat, mean_looped - 1e-3)
-        self.assertLess(last.tau_hat, mean_looped + 0.02)
+        self.assertLess(last.tau_hat, mean_looped + 0.01)
         tau_hats = [(d.header.stamp.to_sec(), d.tau_hat) for d in delays]
 
         finite = [math.isfinite(a) for m in uav for a in (m.position.x, m.position.y, m.position.z, m.velocity.x,

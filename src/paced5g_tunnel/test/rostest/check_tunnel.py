@@ -166,9 +166,7 @@ class TunnelTwoGraphs(unittest.TestCase):
         published_rate = (last["n"] - first["n"]) / (last["wall"] - first["wall"])
         received = [t for t, _ in self.odom.items if first["wall"] <= t < last["wall"]]
         received_rate = len(received) / (last["wall"] - first["wall"])
-        # the probe ran (a loaded machine may stall it below RATE: no fault of the tunnel's), and
-        # the tunnel carried what it published, whatever the rate was
-        self.assertGreater(published_rate, 0.5 * RATE)
+        self.assertAlmostEqual(published_rate, RATE, delta=0.1 * RATE)     # the probe kept its rate
         self.assertAlmostEqual(received_rate, published_rate, delta=0.03 * published_rate)
         stamps = [m.header.stamp.to_sec() for m in got]
         self.assertTrue(all(b > a for a, b in zip(stamps, stamps[1:])), "out of order")
