@@ -187,7 +187,7 @@ class TunnelTwoGraphs(unittest.TestCase):
         self.assertAlmostEqual(nb.rate, counted / (stats.header.stamp - a.header.stamp).to_sec(), delta=0.02 * nb.rate)
         arrived = len([t for t, _ in self.odom.items if ta <= t < tb])
         self.assertLessEqual(abs(arrived - counted), 0.1 * counted + 5)
-        self.assertGreater(counted, 0.5 * RATE * (tb - ta))
+        self.assertAlmostEqual(nb.rate, RATE, delta=0.1 * RATE)
         # link-level drops: at most the few datagrams that arrived before the handshake finished
         drops = dict(zip(stats.drop_reasons, stats.drop_counts))
         self.assertLessEqual(set(drops), {"unconfirmed_session"}, drops)
