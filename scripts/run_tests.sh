@@ -48,9 +48,17 @@ fi
 if [ "${1:-}" != "--unit" ]; then
   step "rostest integration tests"
   rm -rf "$PACED5G_BUILD/test_results"
+  # the test nodes' own output (a traceback in setUpClass leaves no test case to report it) is
+  # kept with the results
+  export ROS_LOG_DIR="$RESULTS/ros_log"
   cmake --build "$PACED5G_BUILD" --target run_tests -- -j1 > "$RESULTS/rostest.log" 2>&1 || fail "run_tests (see $RESULTS/rostest.log)"
   grep -E '^(\[ROSTEST\]|SUMMARY|  \* RESULT|  \* TESTS|\[Testcase)' "$RESULTS/rostest.log" | head -100
-  catkin_test_results "$PACED5G_BUILD/test_results" || fail "catkin_test_results"
+  if ! catkin_test_results "$PACED5G_BUILD/test_results"; then
+    fail "catkin_test_results"
+    for f in $(grep -l -E '^[A-Za-z.]*(Error|Exception)\b' "$ROS_LOG_DIR"/*/*-stdout.log 2>/dev/null); do
+      log "-- the end of $f"; tail -n 15 "$f"
+    done
+  fi
   mkdir -p "$RESULTS/rostest" && cp -r "$PACED5G_BUILD/test_results/." "$RESULTS/rostest/" 2>/dev/null
 fi
 
