@@ -10,6 +10,7 @@ started here is stopped here.
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -91,6 +92,9 @@ class TunnelTwoGraphs(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("check_tunnel")
         cls.tmp = tempfile.mkdtemp(prefix="p5tunnel-")
+        # a class cleanup runs even when this set-up fails half-way (tearDownClass does not: a
+        # failed start left the onboard roscore running and the key file behind)
+        cls.addClassCleanup(cls._clean_up)
         cls.key_file = os.path.join(cls.tmp, "tunnel.key")
         keyfile.write_key_file(cls.key_file)
         edge_port = free_port(socket.SOCK_DGRAM)
@@ -152,9 +156,10 @@ class TunnelTwoGraphs(unittest.TestCase):
             return [e for e in cls.onboard_events if e["topic"] == topic and e["wall"] >= t0]
 
     @classmethod
-    def tearDownClass(cls):
+    def _clean_up(cls):
         for p in reversed(cls.procs):
             p.stop()
+        shutil.rmtree(cls.tmp, ignore_errors=True)
 
     # ------------------------------------------------------------------ tests, in order
     def test_1_odometry_arrives_at_the_published_rate_and_unlock_runs(self):
