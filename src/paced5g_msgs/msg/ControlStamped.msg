@@ -18,3 +18,17 @@ uint8 MODE_SHIFTED=1       # fallback: previous solution shifted by one stage
 uint8 MODE_HOVER=2         # fallback: hover thrust, level attitude
 uint8 MODE_UNCOMPENSATED=3 # solver result on un-predicted state (estimator off)
 uint8 mode
+
+# health: what the edge knows when it sends this command. The onboard arbiter flies OPTIMAL and
+# DEGRADED commands; a BLIND one is treated like silence (not flown, not looped back), so the
+# link-loss failsafe takes over (paced5g_tunnel/README.md, "Edge health").
+uint8 HEALTH_OPTIMAL=0     # solved this step on a fresh state
+uint8 HEALTH_DEGRADED=1    # a fallback from a solved plan at most mpc.blind_after old, on a fresh state
+uint8 HEALTH_BLIND=2       # no fresh solved plan behind it (hover fallback, stale state, old plan)
+uint8 health
+
+# Loop-back only (cmd_old): the drone's clock when its tunnel received this command, written by the
+# onboard tunnel into the last 8 bytes of the looped-back payload (zero in cmd_stamped). With the
+# stamp (edge clock, before the solve) and the loop-back's edge arrival it gives one NTP-style
+# sample of the onboard clock's offset (docs/interfaces.md, "Clocks"). Keep it the LAST field.
+time onboard_stamp

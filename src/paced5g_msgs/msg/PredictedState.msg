@@ -19,3 +19,9 @@ uint64 last_cmd_seq        # seq of the newest command included in the predictio
 # nominal model misses (mass, thrust per PWM, wind), world frame; the prediction above includes it
 geometry_msgs/Vector3 disturbance  # d [m/s^2]
 string disturbance_state   # "off" (disabled), "init", "active", "frozen" (input unknown or saturated), "ground"
+# The onboard clock's offset from the edge's, estimated from the loop-backs (docs/interfaces.md,
+# "Clocks"): onboard time = edge time + clock_offset. measurement_stamp - clock_offset is the
+# measurement's edge time. clock_synced false: no estimate yet (clock_offset 0).
+float64 clock_offset       # [s]
+float64 clock_offset_error # half-width of the interval the offset is known to lie in [s]
+bool clock_synced
