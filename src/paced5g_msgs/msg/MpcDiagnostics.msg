@@ -6,6 +6,8 @@ string solver              # "rti_hpipm", "ipopt", "panoc", ...
 string status              # solver's own status string
 bool success               # the optimizer solved this step (false: a fallback was sent)
 uint8 mode                 # ControlStamped.MODE_* of the command sent
+uint8 health               # ControlStamped.HEALTH_* of the command sent
+float64 plan_age           # time since the solved plan behind the command was made [s] (0: solved now)
 uint32 iterations
 float64 solve_time         # wall time of the solve [s]
 float64 cost               # objective value
