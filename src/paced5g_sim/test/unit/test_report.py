@@ -7,6 +7,7 @@ hit the truth at measurement + tau plus a known offset, a ball passing at a know
 import json
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -154,7 +155,9 @@ def _write_edge_step(bag, spec, k, t):
     if k % 50 != 7:
         bag.write("/cmd_old", c, _stamp(t + 0.067))
     tau_new = 0.067 + 0.005 * math.sin(k)
-    d = msgs.DelayEstimate(tau_new=tau_new, tau_hat=0.067, samples=k + 1, method="cumulative")
+    d = msgs.DelayEstimate(tau_new=tau_new, tau_hat=0.067, samples=k + 1, method="cumulative", changes=k // 100,
+                           clock_synced=k >= 30, clock_offset=-0.2 + 1e-4 * k if k >= 30 else 0.0,
+                           clock_offset_error=0.031 if k >= 30 else 0.0)
     d.header.stamp = _stamp(t + tau_new)
     bag.write("/delay", d, d.header.stamp)
     # solve times 2..6 ms; the step at k == 200 (6.7 s, inside the window) missed its deadline
@@ -301,6 +304,12 @@ def test_delay_rate_and_solver_summaries(runs):
     assert d["edge_share"] == pytest.approx(0.004, abs=1e-6)
     assert d["tau_hat_rel_error_closed_loop"] == pytest.approx(0.067 / 0.066 - 1.0, abs=1e-4)
     assert d["tau_new"]["mean"] == pytest.approx(0.067, abs=0.001)
+    # the onboard clock offset counts only once synced (the first 30 samples had none)
+    n = d["samples"]
+    co = d["clock_offset"]
+    assert co["min"] == pytest.approx(-0.2 + 30e-4) and co["final"] == pytest.approx(-0.2 + 1e-4 * (n - 1))
+    assert co["synced_share"] == pytest.approx((n - 30) / n) and co["error"] == pytest.approx(0.031)
+    assert d["changes"] == (n - 1) // 100
     c = R.command_rate(run)
     assert c["edge"]["mean"] == pytest.approx(30.0, rel=1e-3)
     assert c["lost_down"] == pytest.approx(1 / 50, abs=0.005) and c["lost_loopback"] == pytest.approx(1 / 50, abs=0.005)
@@ -326,6 +335,8 @@ def test_report_command_writes_table_targets_and_figures(runs, tmp_path):
     for paper in ("4.46", "3.75", "5.70", "6.45", "32.99", "33.55", "0.49", "0.69"):
         assert "| %s |" % paper in md
     assert "| with estimator | ours: s1_with | 0.00 | 2.00 | 0.00 | 2.00 | 2.00 |" in md
+    assert re.search(r"- onboard clock offset \(onboard - edge, from the loop-backs\): -1\d\d\.\d ms at the end "
+                     r"\(\+- 31\.0 ms\)", md)
     assert "| estimation error | ours: s1_with | 0.18 | 0.24 | 0.00 | 0.30 | 0.30 |" in md
     assert "| without estimator | ours: s1_without | 5.00 | 30.00 | 2.00 | 30.48 |" in md
     assert "| Euclidean RMS with estimator <= 2.0 cm (paper 5.70) | 2.00 cm | yes |" in md

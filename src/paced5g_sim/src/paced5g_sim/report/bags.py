@@ -65,7 +65,12 @@ def _predicted(msg):
 
 def _delay(msg):
     return {"t": _t(msg.header.stamp), "tau_new": msg.tau_new, "tau_hat": msg.tau_hat, "samples": msg.samples,
-            "rejected": msg.rejected, "method": msg.method}
+            "rejected": msg.rejected, "method": msg.method,
+            # the change detector and the onboard clock offset (absent from older bags: 0, NaN, False)
+            "changes": getattr(msg, "changes", 0),
+            "clock_offset": getattr(msg, "clock_offset", math.nan),
+            "clock_offset_error": getattr(msg, "clock_offset_error", math.nan),
+            "clock_synced": bool(getattr(msg, "clock_synced", False))}
 
 
 def _command(msg):

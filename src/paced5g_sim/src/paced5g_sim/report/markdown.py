@@ -109,6 +109,15 @@ def _delay_lines(d):
         out.append("- delay (%s, %d samples, %d rejected): tau_hat %s at the end; tau_new mean %s, p50 %s, p99 %s, max %s" % (
             d["method"] or "?", d["samples"], d["rejected"], _ms(d["tau_hat_final"]),
             _ms(tn["mean"]), _ms(tn["p50"]), _ms(tn["p99"]), _ms(tn["max"])))
+    if d.get("changes"):
+        out.append("- delay changes followed by the change detector: %d" % d["changes"])
+    co = d.get("clock_offset")
+    if co:
+        out.append("- onboard clock offset (onboard - edge, from the loop-backs): %s at the end (+- %s), range %s .. %s; "
+                   "synced for %.0f %% of the delay samples" % (_ms(co["final"]), _ms(co["error"]), _ms(co["min"]),
+                                                                _ms(co["max"]), 100.0 * co["synced_share"]))
+    elif "tau_new" in d:
+        out.append("- onboard clock offset: not estimated (no loop-back carried the drone's clock)")
     if link["closed_loop"] is not None:
         out.append("- link emulator (%s): true mean delay down %s + up %s = %s" % (
             link["profile"] or "?", _ms(link["down"]), _ms(link["up"]), _ms(link["closed_loop"])))

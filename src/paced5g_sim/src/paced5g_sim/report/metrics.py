@@ -175,6 +175,14 @@ def delay_summary(run, window=None):
     out["tau_hat_mean"] = float(np.mean(d["tau_hat"][sel]))
     out["samples"], out["rejected"] = int(d["samples"][-1]), int(d["rejected"][-1])
     out["method"] = most_common(d["method"])
+    if "changes" in d:
+        out["changes"] = int(d["changes"][-1])
+    synced = np.asarray(d["clock_synced"], dtype=bool) if "clock_synced" in d else np.zeros(len(d["t"]), bool)
+    if synced.any():
+        off = np.asarray(d["clock_offset"], dtype=float)[synced]
+        out["clock_offset"] = {"final": float(off[-1]), "min": float(np.min(off)), "max": float(np.max(off)),
+                               "error": float(np.asarray(d["clock_offset_error"], dtype=float)[synced][-1]),
+                               "synced_share": float(np.mean(synced))}
     if link["closed_loop"]:
         out["tau_hat_rel_error"] = (out["tau_hat_final"] - link["closed_loop"]) / link["closed_loop"]
         # The loop-back also carries the edge's own share (the paper's d3: the stamp is taken
