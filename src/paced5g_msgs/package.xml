@@ -12,5 +12,7 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <exec_depend>message_runtime</exec_depend>
+  <!-- master_watch.start() (called by the nodes; its logic is ROS-free) -->
+  <exec_depend>rospy</exec_depend>
   <test_depend>python3-pytest</test_depend>
 </package>

@@ -316,3 +316,36 @@ def test_launch_files_load_only_files_of_the_configmap_or_the_onboard_side():
     for path, f in loads:
         if "paced5g_control" in path and _source(f):
             assert f in data, "%s loads %s, which the edge ConfigMap lacks" % (path, f)
+
+
+# ---- recovery (k8s/README.md "Recovery"): what restarts whom, and within what time ----
+LIVENESS_WINDOW_S = 30   # a node lost to a restarted master is restarted by liveness within this, watch or not
+STARTUP_BUDGET_S = 60    # a restarted node container's startupProbe grant (a respawned optimizer: ~1.5 s, warm cache)
+
+
+def _window(probe):
+    return probe.get("periodSeconds", 10) * probe.get("failureThreshold", 3)
+
+
+def test_every_container_that_leaves_or_fails_liveness_is_restarted_in_bounded_time(rendered):
+    for kdir, objs in rendered.items():
+        for d in m.of_kind(objs, "Deployment"):
+            name, c = d["metadata"]["name"], m.main_container(d)
+            # a Deployment admits only Always: a node leaving by itself (master_watch, EXIT_CODE) comes back
+            assert m.pod_spec(d).get("restartPolicy", "Always") == "Always", (kdir, name)
+            assert _window(c["livenessProbe"]) <= LIVENESS_WINDOW_S, (kdir, name)
+            # the master's readiness gates its Service's DNS name, which every node's watch dials
+            assert _window(c["readinessProbe"]) <= 10, (kdir, name)
+            if m.pod_invocation(c) is not None:
+                assert _window(c["startupProbe"]) >= STARTUP_BUDGET_S, (kdir, name)
+
+
+def test_no_pod_turns_its_master_watch_off(rendered):
+    """The pods rely on both: the in-node watch (seconds) and the liveness probe (its backstop)."""
+    objs = rendered["k8s/base"]
+    for text in m.configmap_files(objs).values():
+        doc = yaml.safe_load(text) or {}
+        assert (doc.get("master_watch") or {}).get("enabled", True) is True
+    for d in m.of_kind(objs, "Deployment"):
+        inv = m.pod_invocation(m.main_container(d))
+        assert not inv or not [a for a in inv[3] if "master_watch" in a], d["metadata"]["name"]

@@ -54,6 +54,9 @@ def test_probe_detects_unknown_nodes_and_a_restarted_master(ros_env, tmp_path):
         running.append(procs.start(["roscore", "-p", str(port)], env, str(tmp_path / "master1.log")))
         assert _probe(env, "master", "--wait", "30") == 0
         assert _probe(env, "node", "/trajectory_generator") == 1, "unknown node must fail"
+        # The probe's own case: a node that stays lost. With its master_watch on (the default) the
+        # node would leave by itself after the restart below (test_recovery.py proves that path).
+        xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).setParam("/probe_test", "/master_watch/enabled", False)
 
         params = os.path.join(m.ROOT, "src/paced5g_control/config/trajectory.yaml")
         node = procs.start([os.path.join(DOCKER, "ros_entrypoint.sh"), os.path.join(DOCKER, "pod_entrypoint.sh"),

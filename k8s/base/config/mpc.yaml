@@ -8,8 +8,17 @@ mpc:
   state_max_age: 0.25     # no new prediction for this long: the state is stale -> fallback [s]
   reference_max_age: 1.0  # older reference: counted as stale, its end is held [s]
   obstacle_max_age: 0.25  # older obstacle prediction: treated as no obstacle [s]
-  uplink_delay: -1.0      # d_up for the alignment [s]; < 0: measured when the clocks agree (auto)
-  max_clock_offset: 0.5   # auto d_up is trusted up to this [s]
+  uplink_delay: -1.0      # d_up for the alignment [s]; < 0: auto (clock offset when synced, else measured
+                          # when the clocks agree)
+  max_clock_offset: 0.5   # auto d_up is trusted up to this (synced: clamped to [0, this]) [s]
   max_extrapolation: 0.5  # reference extrapolated this far beyond its ends [s]
+  blind_after: 0.5        # a fallback from a solved plan older than this is health BLIND (not flown
+                          # onboard: the link failsafe takes over) [s]
+  reference_future_tolerance: 0.5  # a reference whose points[0] is due this far after its arrival: refused [s]
+  state_future_tolerance: 0.1      # a prediction made this far after its arrival (same edge clock): refused [s]
+  resync_after: 0.2       # an input stream refused for its times this long: its newest valid one is the
+                          # new baseline (reference_resync, state_resync, obstacle_resync) [s]
+  abandon_after: 0.5      # an optimizer call outstanding this long is abandoned (optimizer_abandoned) and
+                          # the connection re-made, so a dead optimizer cannot hold the mpc busy [s]
   service: optimizer/solve
   service_wait: 60.0      # wait for the optimizer at start-up [s] (first compile: ~1 min)

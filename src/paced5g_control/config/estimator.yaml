@@ -11,6 +11,16 @@ state_estimator:
   obstacle_max_age: 0.5    # obstacle odometry older than this [s] counts as no obstacle
   max_tau: 0.5             # predictions are clamped to this horizon [s] (counted)
   history_size: 256        # commands remembered for the rollout (~8.5 s at 30 Hz)
+  clock_window: 10.0       # onboard clock offset from the loop-backs of the last this long [s] (clock_offset.py)
+  clock_rtt_margin: 0.01   # ... those whose round trip is within this of the window's fastest [s]
+  limits:                  # what an odometry may say; anything else is refused and counted (odometry.py)
+    volume_min: [-10.0, -10.0, -1.0]  # flight volume, lower corner [m, world]
+    volume_max: [10.0, 10.0, 10.0]    # ... upper corner [m]; a prediction leaving it is published inactive
+    max_speed: 20.0        # odometry faster than this is refused [m/s]
+    future_tolerance: 0.05 # stamp - clock_offset later than its own arrival by more: refused as future [s]
+    jump_tolerance: 0.1    # stamp ahead of the recent ones by more than the arrival gap + this: future [s]
+    jump_window: 10.0      # "the recent ones": the odometry accepted in the last this long [s]
+    resync_after: 0.2      # every sample refused (time) this long: the newest becomes the baseline [s]
   delay:
     method: cumulative     # cumulative (eq. 5 exactly) | ewma | window
     prior: 0.0             # tau_hat before the first loop-back [s] (eq. 5: tau(0) = 0)
@@ -21,6 +31,10 @@ state_estimator:
     outlier_floor: 0.01    # smallest robust sigma [s]
     ewma_weight: 0.05      # method ewma: weight of the newest sample
     window: 60             # method window: samples averaged (2 s at 30 Hz)
+    change_detection: true # restart the estimate on a lasting change of the link (false: eq. 5 exactly)
+    change_samples: 6      # ... when this many samples in a row (outliers included) lie on one side of tau_hat
+    change_k: 4.0          # ... by more than this many robust sigmas (1.4826 MAD of the outlier history)
+    change_floor: 0.02     # ... and by more than this [s]
   disturbance:             # observer of the acceleration bias d the nominal model misses (disturbance_observer.py)
     enabled: true          # false: d = 0 everywhere (the paper's model)
     bound: [2.0, 2.0, 3.0] # |d_x|, |d_y|, |d_z| at most [m/s^2] (3 = thrust 30 % off the model's)

@@ -14,3 +14,15 @@ trajectory_generator:
   waypoints: [[0.0, 0.0, 1.0, 0.8], [4.0, 1.0, 0.0, 0.8], [8.0, 0.0, -1.0, 0.8], [12.0, -1.0, 0.0, 0.8], [16.0, 0.0, 1.0, 0.8]]
   file: ""
   loop: false         # waypoints: repeat from the first one after the last
+  # pause and rejoin (paced5g_control.reference_clock): only flown commands are looped back, so no
+  # cmd_old for pause_after means the drone's failsafe (or a link loss) has it: the shape pauses there
+  pause: true         # false: the shape never pauses (the generator as before: no rejoin, no restart check)
+  pause_after: 0.3    # no cmd_old for this long pauses the shape at the last loop-back [s]
+  rejoin_speed: 0.3   # back from the drone's position to the frozen point along a line, at most [m/s]
+  rejoin_accel: 0.5   # ... accelerating at most [m/s^2]
+  ramp_time: 2.0      # then the shape's time rate rises smoothly from 0 to 1 over [s]
+  start_radius: 0.1   # at the start a drone this close to the first point horizontally (and not above it)
+                      # takes off as ever; farther, it is flying (a restarted generator): rejoin the first point [m]
+  odometry_max_age: 0.5  # uav/odometry older than this is no drone position [s]
+  volume_min: [-10.0, -10.0, -1.0]  # uav/odometry outside the box is dropped (counted) [m]
+  volume_max: [10.0, 10.0, 10.0]

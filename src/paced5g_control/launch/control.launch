@@ -27,8 +27,17 @@
   <param if="$(eval hold != '')" name="trajectory_generator/hold" value="$(arg hold)"/>
   <param if="$(eval cache_dir != '')" name="optimizer/cache_dir" value="$(arg cache_dir)"/>
 
-  <node pkg="paced5g_control" type="trajectory_generator" name="trajectory_generator" output="log"/>
-  <node pkg="paced5g_control" type="state_estimator" name="state_estimator" output="log"/>
-  <node pkg="paced5g_control" type="optimizer" name="optimizer" output="screen"/>
-  <node pkg="paced5g_control" type="mpc" name="mpc" output="log"/>
+  <!-- Every node is respawned when it dies (kill -9, a crash, or its master_watch leaving after a
+       master restart, paced5g_msgs.master_watch), respawn_delay seconds later: long enough that
+       a node failing at start (a bad parameter, a master still coming up) does not spin a core
+       of the shared machine, short next to the ~1-2 s a node takes to start anyway. -->
+  <arg name="respawn_delay" default="0.5"/>  <!-- [s] -->
+  <node pkg="paced5g_control" type="trajectory_generator" name="trajectory_generator" output="log"
+        respawn="true" respawn_delay="$(arg respawn_delay)"/>
+  <node pkg="paced5g_control" type="state_estimator" name="state_estimator" output="log"
+        respawn="true" respawn_delay="$(arg respawn_delay)"/>
+  <node pkg="paced5g_control" type="optimizer" name="optimizer" output="screen"
+        respawn="true" respawn_delay="$(arg respawn_delay)"/>
+  <node pkg="paced5g_control" type="mpc" name="mpc" output="log"
+        respawn="true" respawn_delay="$(arg respawn_delay)"/>
 </launch>

@@ -1,6 +1,8 @@
 <launch>
   <!-- The edge graph (paper Sec. III): the four control pods plus the edge tunnel endpoint.
-       The ROS master, the sixth pod, is started separately (roscore, or its own pod).
+       The ROS master, the sixth pod, is started separately (roscore, or its own pod; restart it
+       on the same port: every node notices, restores the parameters and is respawned, see
+       paced5g_control/README.md, "Recovery").
        roslaunch paced5g_control edge.launch key_file:=/path/tunnel.key [compensation:=false] -->
   <arg name="predictor" default=""/>     <!-- rollout | paper | none -->
   <arg name="compensation" default=""/>  <!-- false: the paper's "without estimator" -->
@@ -11,12 +13,16 @@
   <arg name="cache_dir" default=""/>     <!-- compiled-solver cache -->
   <arg name="key_file" default=""/>      <!-- tunnel pre-shared key; empty: tunnel config/env -->
   <arg name="tunnel_listen" default=""/> <!-- host:port the edge tunnel binds; empty: config/edge.yaml -->
+  <arg name="respawn_delay" default="0.5"/> <!-- [s] before a dead edge node is started again -->
 
   <include file="$(find paced5g_control)/launch/control.launch" pass_all_args="true"/>
   <include file="$(find paced5g_tunnel)/launch/tunnel.launch">
     <arg name="role" value="edge"/>
     <arg name="key_file" value="$(arg key_file)"/>
     <arg name="listen" value="$(arg tunnel_listen)"/>
-    <arg name="required" value="true"/>
+    <!-- not required: a dead edge endpoint is respawned like the control nodes (it was
+         required, and its death took the whole edge graph down) -->
+    <arg name="required" value="false"/>
+    <arg name="respawn_delay" value="$(arg respawn_delay)"/>
   </include>
 </launch>

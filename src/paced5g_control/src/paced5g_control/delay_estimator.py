@@ -25,6 +25,17 @@ Screening (before a sample is folded in); a rejected sample is counted by reason
   [0, max_delay], the rejected outliers included, so one absurd sample is dropped but a lasting
   change of the link's delay moves the median and is accepted after about half the history.
   ``outlier_k <= 0`` turns this gate off.
+
+Change detection (``change_detection``, on by default; off, ``cumulative`` is eq. 5 exactly):
+eq. 5's mean reacts ever more slowly and the outlier gate refuses the first samples of a real
+step (a step 60 -> 320 ms: the first 21 refused, the mean at 130 ms after 3 s, 115 ms 13 s after
+the link came back to 85 ms). The detector sees every sample that passed the first three screens,
+outliers included. When the last ``change_samples`` of them all lie on the same side of
+``tau_hat`` by more than ``max(change_k * sigma, change_floor)`` (sigma: 1.4826 MAD of the
+outlier history, over the samples since the last change), the estimate restarts from their
+median (``cumulative`` goes on as if it had had those samples only; ``window``: they fill the
+window), the outlier history restarts with them, and ``changes`` counts it. A step is followed ``change_samples`` samples after its
+first one arrives (6 at 30 Hz: 0.17 s); one or two outliers never move it.
 """
 import collections
 import math
@@ -47,7 +58,8 @@ class DelayEstimator:
     method = None
 
     def __init__(self, prior=0.0, max_delay=1.0, outlier_k=6.0, outlier_history=50,
-                 outlier_min_samples=10, outlier_floor=0.01):
+                 outlier_min_samples=10, outlier_floor=0.01, change_detection=False, change_samples=6,
+                 change_k=4.0, change_floor=0.02):
         self.prior = float(prior)
         self.max_delay = float(max_delay)
         self.outlier_k = float(outlier_k)
@@ -60,18 +72,33 @@ class DelayEstimator:
         self.rejected_by = dict.fromkeys(REJECT_REASONS, 0)
         self.last_sample = None     # latest tau_new passed to update()
         self.last_reason = None     # why it was rejected (None: accepted)
+        self.change_detection = bool(change_detection)
+        self.change_k = float(change_k)
+        self.change_floor = float(change_floor)
+        self._recent = collections.deque(maxlen=int(change_samples))  # screened samples, for the detector
+        self._n = 0                 # samples in the current estimate (since the start or the last change)
+        self._since_change = 0      # samples added to the outlier history since the last change
+        self.changes = 0            # restarts of the estimate on a delay change
+        self.last_change = None     # (tau_hat before, tau_hat after) of the latest one
 
     def update(self, tau_new):
         """Screen one sample ``tau_new`` [s], fold it in if accepted; returns ``tau_hat`` [s]."""
         tau_new = float(tau_new)
         self.last_sample = tau_new
         reason = self._screen(tau_new)
+        if reason is None and self._changed(tau_new):
+            self.last_reason = None
+            self.samples += 1
+            return self.tau_hat
+        if reason is None:
+            reason = self._gate(tau_new)
         self.last_reason = reason
         if reason is not None:
             self.rejected += 1
             self.rejected_by[reason] += 1
             return self.tau_hat
         self.samples += 1
+        self._n += 1
         self.tau_hat = self._fold(tau_new)
         return self.tau_hat
 
@@ -82,23 +109,64 @@ class DelayEstimator:
             return "negative"
         if tau_new > self.max_delay:
             return "above_max"
-        ref = self._reference
+        return None
+
+    def _sigma(self, ref):
+        """1.4826 MAD of the samples ``ref`` and their median (0, nan when there are none)."""
+        if not ref:
+            return 0.0, math.nan
+        arr = np.fromiter(ref, dtype=float, count=len(ref))
+        med = float(np.median(arr))
+        return _MAD_TO_SIGMA * float(np.median(np.abs(arr - med))), med
+
+    def _gate(self, tau_new):
         outlier = False
-        if self.outlier_k > 0.0 and len(ref) >= self.outlier_min_samples:
-            arr = np.fromiter(ref, dtype=float, count=len(ref))
-            med = float(np.median(arr))
-            scale = max(_MAD_TO_SIGMA * float(np.median(np.abs(arr - med))), self.outlier_floor)
-            outlier = abs(tau_new - med) > self.outlier_k * scale
-        ref.append(tau_new)
+        if self.outlier_k > 0.0 and self._reference and len(self._reference) >= self.outlier_min_samples:
+            sigma, med = self._sigma(self._reference)
+            outlier = abs(tau_new - med) > self.outlier_k * max(sigma, self.outlier_floor)
+        self._reference.append(tau_new)
+        self._since_change += 1
         return "outlier" if outlier else None
+
+    def _changed(self, tau_new):
+        """The change detector (module docstring); True when it restarted the estimate."""
+        if not self.change_detection:
+            return False
+        recent = self._recent
+        recent.append(tau_new)
+        if self._n == 0 or len(recent) < recent.maxlen:
+            return False        # nothing to change from yet: the first sample starts the estimate
+        # sigma of the samples since the last change only: that change's own samples (a queue
+        # draining: a ramp) say nothing about the jitter; until there are enough, the floor
+        n = min(self._since_change, len(self._reference))
+        sigma = self._sigma(list(self._reference)[-n:])[0] if n >= max(3, self.outlier_min_samples) else 0.0
+        threshold = max(self.change_k * sigma, self.change_floor)
+        offs = [x - self.tau_hat for x in recent]
+        if not (all(o > threshold for o in offs) or all(o < -threshold for o in offs)):
+            return False
+        values = list(recent)
+        before = self.tau_hat
+        self.tau_hat = float(np.median(values))
+        self._n = len(values)
+        self._restart(values)
+        recent.clear()
+        self._reference.clear()
+        self._reference.extend(values)
+        self._since_change = 0
+        self.changes += 1
+        self.last_change = (before, self.tau_hat)
+        return True
 
     def _fold(self, tau_new):
         raise NotImplementedError
 
+    def _restart(self, values):
+        """After a change: what a method keeps besides ``tau_hat`` (already their median)."""
+
     def status(self):
         """Counters and state as a flat dict (for diagnostics)."""
         d = {"method": self.method, "tau_hat": self.tau_hat, "samples": self.samples,
-             "rejected": self.rejected}
+             "rejected": self.rejected, "changes": self.changes}
         d.update(("rejected_" + k, v) for k, v in self.rejected_by.items())
         return d
 
@@ -110,7 +178,8 @@ class CumulativeDelayEstimator(DelayEstimator):
 
     def _fold(self, tau_new):
         # eq. 5: tau_hat(k+1) = tau_hat(k) + (tau_new - tau_hat(k)) / (k + 1), k samples before
-        return self.tau_hat + (tau_new - self.tau_hat) / self.samples
+        # (k counts from the last change, if the detector restarted the mean)
+        return self.tau_hat + (tau_new - self.tau_hat) / self._n
 
 
 class EwmaDelayEstimator(DelayEstimator):
@@ -123,7 +192,7 @@ class EwmaDelayEstimator(DelayEstimator):
         self.weight = float(weight)
 
     def _fold(self, tau_new):
-        if self.samples == 1:
+        if self._n == 1:
             return tau_new
         return self.tau_hat + self.weight * (tau_new - self.tau_hat)
 
@@ -141,6 +210,10 @@ class WindowDelayEstimator(DelayEstimator):
         self._window.append(tau_new)
         return math.fsum(self._window) / len(self._window)
 
+    def _restart(self, values):
+        self._window.clear()
+        self._window.extend(values)
+
 
 _CLASSES = {"cumulative": CumulativeDelayEstimator, "ewma": EwmaDelayEstimator,
             "window": WindowDelayEstimator}
@@ -152,6 +225,8 @@ def make_delay_estimator(cfg=None):
     ``window``) is used."""
     c = typed(DelayConfig, cfg)
     common = dict(prior=c.prior, max_delay=c.max_delay, outlier_k=c.outlier_k, outlier_history=c.outlier_history,
-                  outlier_min_samples=c.outlier_min_samples, outlier_floor=c.outlier_floor)
+                  outlier_min_samples=c.outlier_min_samples, outlier_floor=c.outlier_floor,
+                  change_detection=c.change_detection, change_samples=c.change_samples, change_k=c.change_k,
+                  change_floor=c.change_floor)
     specific = {"cumulative": {}, "ewma": {"weight": c.ewma_weight}, "window": {"window": c.window}}[c.method]
     return _CLASSES[c.method](**common, **specific)

@@ -8,7 +8,7 @@ feeds it what the edge would receive and asks for a command every Ts:
     ctl = EdgeController.from_config()
     ctl.on_odometry(t, sample)          # an OdometrySample that reached the edge at t [s]
     ctl.on_loopback(t, seq, stamp)      # the drone applied command seq (stamped ``stamp``)
-    cmd = ctl.step(t, reference)        # Command(u, mode, seq, stamp) or None (nothing yet)
+    cmd = ctl.step(t, reference)        # Command(u, mode, seq, stamp, health) or None (nothing yet)
 
 Times are edge-clock seconds. ``reference`` is a ReferenceInput, or positions only: an (M, 3)
 array of points Ts apart starting at t (velocities and accelerations are then derived by
@@ -28,9 +28,10 @@ from paced5g_control.odometry import sample_problem
 from paced5g_control.params import EstimatorConfig, ModelParams, MpcConfig, NmpcConfig, typed
 from paced5g_control.solver_guard import NmpcOptimizer
 
-Command = collections.namedtuple("Command", "u mode seq stamp")
+Command = collections.namedtuple("Command", "u mode seq stamp health")
 Command.__doc__ = ("A command to send: u = [F N, phi_d rad, theta_d rad] (finite, inside every bound), mode "
-                   "(paced5g_msgs.modes), seq, stamp [s edge] (when it was computed).")
+                   "(paced5g_msgs.modes), seq, stamp [s edge] (when it was computed), health "
+                   "(paced5g_msgs.modes.HEALTH_*: an onboard arbiter does not fly a BLIND one).")
 
 
 def positions_reference(t, positions, dt):
@@ -93,9 +94,9 @@ class EdgeController:
         if not self.estimator.on_uav_odometry(None if why else sample, t, why):   # dropped and counted
             return None
         pu, po = self.estimator.predict_uav(t), self.estimator.predict_obstacle(t)
-        if self.core.on_state(state_input(pu, t)):
+        if self.core.on_state(state_input(pu, t), t):
             self._fresh = True
-        self.core.on_obstacle(state_input(po, t))
+        self.core.on_obstacle(state_input(po, t), t)
         return pu
 
     def on_loopback(self, t, seq, stamp, u=None, duration=None):
@@ -130,18 +131,18 @@ class EdgeController:
         self.last_result = None
         if not isinstance(reference, ReferenceInput):
             reference = positions_reference(t, reference, self.nmpc.Ts)
-        self.core.on_reference(reference)
+        self.core.on_reference(reference, t)
         req, info = self.core.prepare(t)
         res = None
         if req is not None:
             res = self.last_result = self.optimizer.solve(req)
         elif not info["send"]:
             return None
-        u, mode, seq = self.core.finish(res)
-        if u is None:
+        out = self.core.finish(res)
+        if out.u is None:
             return None
-        self.estimator.on_command(seq, t, u, self.nmpc.Ts)   # what the pod's cmd_stamped tells the estimator
-        return Command(u, mode, seq, t)
+        self.estimator.on_command(out.seq, t, out.u, self.nmpc.Ts)   # what the pod's cmd_stamped tells the estimator
+        return Command(out.u, out.mode, out.seq, t, out.health)
 
     # --- what happened ----------------------------------------------------------------------------
     @property

@@ -10,29 +10,49 @@ The obstacle uses its own t_rx, so both predictions refer to the same instant.
 
 The disturbance observer (disturbance_observer.py) learns from every accepted UAV odometry,
 with the commands the loop-backs say acted since the previous one; its estimate d goes into
-the UAV prediction (and from there, in PredictedState, to the MPC). Odometry older than the
-newest accepted one is dropped and counted (``uav_odom_out_of_order``): the predictor always
-starts from the newest sample by stamp, and the observer never learns from a reordered one.
+the UAV prediction (and from there, in PredictedState, to the MPC).
+
+What odometry is used (each refusal counted as ``<kind>_odom_<reason>``, kind uav or obstacle):
+values no flight produces (odometry.limit_problem: ``outside_volume``, ``too_fast``; for the
+obstacle only while active) and stamps that cannot be right (odometry.StampGate:
+``out_of_order``, not newer than the last accepted, so the predictor always starts from the
+newest sample and the observer never learns from a reordered one; ``future``, after the
+arrival on the clock offset's reckoning or jumping ahead of the recent samples). When a stream
+has been refused for ``limits.resync_after`` while samples kept coming, the newest becomes the
+new baseline (``<kind>_odom_resync``, a warning). For the UAV that also restarts the clock
+offset estimate (the drone's clock stamps both its odometry and the loop-backs: a lasting
+disagreement means the clock stepped; three loop-backs re-establish it) and, when the baseline
+moved back in time, resets the disturbance observer (d re-learnt, about 1 s); a forward move
+goes through the observer's own gap logic (p, v re-initialised, d kept).
+
+The onboard clock offset (clock_offset.py) is learnt from loop-backs that matched a recorded
+command and carry an onboard_stamp; every Prediction carries it. A prediction that leaves the
+flight volume is published inactive (``<kind>_prediction_outside_volume``).
 """
 import collections
+import math
 
 import numpy as np
 
+from paced5g_control.clock_offset import ClockOffsetEstimator
 from paced5g_control.command_history import CommandHistory
 from paced5g_control.delay_estimator import make_delay_estimator
 from paced5g_control.disturbance_observer import DisturbanceObserver
-from paced5g_control.odometry import state_vector
+from paced5g_control.odometry import StampGate, inside_volume, limit_problem, state_vector
 from paced5g_control.params import EstimatorConfig, typed
 from paced5g_control.predictor import OBSTACLE_MODELS, make_predictor
+from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_OPTIMAL
 
 Prediction = collections.namedtuple(
     "Prediction", "active x tau measurement_stamp measurement_received predictor last_cmd_seq disturbance "
-                  "disturbance_state")
-Prediction.__new__.__defaults__ = (np.zeros(3), "off")
+                  "disturbance_state clock_offset clock_offset_error clock_synced")
+Prediction.__new__.__defaults__ = (np.zeros(3), "off", 0.0, 0.0, False)
 Prediction.__doc__ = ("A prediction: active (False: no valid state), x (ndarray(8) UAV, ndarray(6) "
                       "obstacle [p, v]), tau [s], measurement_stamp [s source clock], "
                       "measurement_received [s edge], predictor name, last_cmd_seq (0: none), "
-                      "disturbance d ndarray(3) [m/s^2] and the observer's state (UAV only).")
+                      "disturbance d ndarray(3) [m/s^2] and the observer's state (UAV only), the "
+                      "onboard clock's offset (onboard = edge + clock_offset) [s], its error [s] and "
+                      "whether it is known (clock_synced; False: offset 0).")
 
 # applied_seq: command applied on board when the odometry was taken; elapsed: for how long [s]
 _Received = collections.namedtuple("_Received", "sample arrival applied_seq elapsed")
@@ -66,28 +86,66 @@ class StateEstimatorCore:
         self.delay = make_delay_estimator(c.delay)
         self.history = CommandHistory(c.history_size)
         self.observer = DisturbanceObserver(params, c.disturbance)
+        self.clock = ClockOffsetEstimator(c.clock_window, c.clock_rtt_margin)
+        self.limits = c.limits
+        self._gates = {"uav": StampGate(c.limits), "obstacle": StampGate(c.limits)}
         self.nmpc = nmpc
         self.counters = collections.Counter()
         self._uav = None
         self._obstacle = None
+        self._warnings = []
+
+    def pop_warnings(self):
+        """What happened since the last call that an operator should hear about, as (kind, text):
+        kind "uav_resync", "obstacle_resync" or "clock_offset"; the node logs them (throttled)."""
+        out, self._warnings = self._warnings, []
+        return out
+
+    @property
+    def clock_offset(self):
+        """Onboard clock - edge clock [s] (0 while not synced)."""
+        return self.clock.offset if self.clock.synced else 0.0
+
+    @property
+    def clock_offset_error(self):
+        """Half the width of the interval the offset is known to lie in [s] (0 while not synced)."""
+        return self.clock.error if self.clock.synced else 0.0
+
+    @property
+    def clock_synced(self):
+        return self.clock.synced
+
+    def _clock_fields(self):
+        return self.clock_offset, self.clock_offset_error, self.clock_synced
 
     # --- inputs -----------------------------------------------------------------------------
-    def on_command(self, seq, stamp, u, duration):
-        """A command the MPC sent (cmd_stamped). Returns CommandHistory's status."""
+    def on_command(self, seq, stamp, u, duration, health=HEALTH_OPTIMAL):
+        """A command the MPC sent (cmd_stamped). Returns CommandHistory's status, or "blind".
+
+        A BLIND command is not flown (the onboard arbiter treats it as silence), so it is not
+        recorded: the rollout then holds the last command flown, as the firmware does until the
+        failsafe engages."""
+        if health == HEALTH_BLIND:
+            self.counters["cmd_stamped_blind"] += 1
+            return "blind"
         status = self.history.record_command(seq, stamp, u, duration)
         self.counters["cmd_stamped_" + status] += 1
         return status
 
-    def on_loopback(self, seq, stamp, u, duration, arrival):
+    def on_loopback(self, seq, stamp, u, duration, arrival, onboard_stamp=0.0):
         """A loop-back (cmd_old) that reached the edge at ``arrival`` [s]. Returns (tau_new, status).
 
         tau_new = arrival - stamp feeds the delay estimator, whether or not the seq is known (the
         stamp travels with the command). An unknown seq (sent before this node started, or its
         cmd_stamped lost) is recorded from the loop-back's own payload; a duplicate is ignored;
         one whose stamp is not the recorded command's ("mismatch", an MPC run before a restart)
-        still gives a delay sample but does not mark any command as applied.
+        still gives a delay sample but does not mark any command as applied. ``onboard_stamp``
+        [s, drone clock at receipt; 0: not provided] feeds the clock offset estimate, only from
+        a loop-back that matched a command recorded from cmd_stamped ("ok", "reordered").
         """
         status = self.history.record_loopback(seq, arrival, stamp)
+        if status in ("ok", "reordered"):
+            self._clock_sample(stamp, onboard_stamp, arrival)
         if status == "unknown":
             self.counters["cmd_old_unknown_seq"] += 1
             if self.history.record_command(seq, stamp, u, duration) in ("ok", "late"):
@@ -100,26 +158,55 @@ class StateEstimatorCore:
                 self.counters["delay_rejected_" + self.delay.last_reason] += 1
         return tau_new, status
 
-    def _accept(self, kind, sample, reason, arrival, previous):
+    def _clock_sample(self, stamp, onboard_stamp, arrival):
+        c = self.clock
+        changes = c.changes
+        c.add(stamp, onboard_stamp, arrival)    # a sample it cannot use: counted there (clock_skipped_*)
+        if c.changes != changes:
+            before, after = c.last_change
+            self._warnings.append(("clock_offset", "onboard clock offset changed: %+.3f -> %+.3f s (+-%.3f s)"
+                                  % (before, after, c.error)))
+
+    def _accept(self, kind, sample, reason, arrival):
+        """Validity, limits and time sanity of one sample. Returns (accepted, resync)."""
         if sample is None:
             self.counters["%s_odom_%s" % (kind, reason)] += 1
-            return False
-        if previous is not None and sample.stamp <= previous.sample.stamp:
-            self.counters["%s_odom_out_of_order" % kind] += 1
-            return False
+            return False, False
+        why = limit_problem(sample, self.limits) if kind == "uav" or sample.active else None
+        if why is not None:
+            self.counters["%s_odom_%s" % (kind, why)] += 1
+            return False, False
+        gate = self._gates[kind]
+        before = gate.last_stamp
+        why, resync = gate.check(sample.stamp, arrival, self.clock.offset if self.clock.synced else None)
+        if why is not None and not resync:
+            self.counters["%s_odom_%s" % (kind, why)] += 1
+            return False, False
+        if resync:
+            self.counters["%s_odom_resync" % kind] += 1
+            self._warnings.append((kind + "_resync", "%s odometry refused (%s) for %.2f s: resynchronised to "
+                                   "stamp %.3f s (was %s)" % (kind, why, self.limits.resync_after, sample.stamp,
+                                                             "none" if before is None else "%.3f s" % before)))
         self.counters["%s_odom_accepted" % kind] += 1
-        return True
+        return True, resync
 
     def on_uav_odometry(self, sample, arrival, reason=None):
         """A UAV odometry (odometry.odometry_from_msg's result) that arrived at ``arrival`` [s].
 
-        Returns True when accepted (valid and newer than the last accepted one)."""
-        if not self._accept("uav", sample, reason, arrival, self._uav):
-            return False
+        Returns True when accepted (valid, plausible, a sane stamp, or a resync)."""
         arrival = float(arrival)
+        accepted, resync = self._accept("uav", sample, reason, arrival)
+        if not accepted:
+            return False
         seq = self.history.applied_seq(arrival)
         looped = self.history.loopback_arrival(seq) if seq is not None else None
         previous = self._uav
+        if resync:
+            previous = None         # no input span across the old baseline
+            if math.isfinite(self.observer.stamp) and sample.stamp <= self.observer.stamp:
+                self.observer.reset()
+                self.counters["uav_observer_reset"] += 1
+            self.clock.restart()
         self._uav = _Received(sample, arrival, seq, 0.0 if looped is None else max(0.0, arrival - looped))
         self._observe(previous, self._uav)
         return True
@@ -146,7 +233,7 @@ class StateEstimatorCore:
 
     def on_obstacle_odometry(self, sample, arrival, reason=None):
         """An obstacle odometry; an inactive one is kept (it marks the obstacle absent)."""
-        if not self._accept("obstacle", sample, reason, arrival, self._obstacle):
+        if not self._accept("obstacle", sample, reason, float(arrival))[0]:
             return False
         if not sample.active:
             self.counters["obstacle_inactive"] += 1
@@ -172,7 +259,8 @@ class StateEstimatorCore:
         rec = self._uav
         if rec is None:
             self.counters["uav_no_odometry"] += 1
-            return Prediction(False, np.zeros(8), 0.0, 0.0, 0.0, self.predictor.name, 0)
+            return Prediction(False, np.zeros(8), 0.0, 0.0, 0.0, self.predictor.name, 0, np.zeros(3), "off",
+                              *self._clock_fields())
         tau = self._tau(now, rec.arrival)
         est = self.observer.estimate()      # with compensation off too: tau = 0 but the bias is real
         d = est.d
@@ -193,32 +281,40 @@ class StateEstimatorCore:
         if not active:
             self.counters["uav_prediction_non_finite"] += 1
             x = x_meas
+        elif not inside_volume(x[0:3], self.limits):
+            self.counters["uav_prediction_outside_volume"] += 1
+            active, x = False, x_meas
         self.counters["uav_predictions"] += 1
         return Prediction(active, x, tau, rec.sample.stamp, rec.arrival, self.predictor.name, last_seq, d,
-                          est.state)
+                          est.state, *self._clock_fields())
 
     def predict_obstacle(self, now):
         """The obstacle at the same instant as :meth:`predict_uav`; inactive when absent/stale."""
         rec = self._obstacle
         name = self.obstacle_model if self.predictor.name != "none" else "none"
+        clock = self._clock_fields()
         if rec is None:
             self.counters["obstacle_none"] += 1
-            return Prediction(False, np.zeros(6), 0.0, 0.0, 0.0, name, 0)
+            return Prediction(False, np.zeros(6), 0.0, 0.0, 0.0, name, 0, np.zeros(3), "off", *clock)
         s = rec.sample
         x_meas = np.concatenate([s.position, s.velocity])
+        absent = Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0, np.zeros(3), "off", *clock)
         if not s.active:
-            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+            return absent
         if float(now) - rec.arrival > self.obstacle_max_age:
             self.counters["obstacle_stale"] += 1
-            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+            return absent
         tau = self._tau(now, rec.arrival)
         p, v = self._predict_obstacle(s.position, s.velocity, tau, self.params.gravity)
         x = np.concatenate([p, v])
         if not np.all(np.isfinite(x)):
             self.counters["obstacle_prediction_non_finite"] += 1
-            return Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0)
+            return absent
+        if not inside_volume(p, self.limits):
+            self.counters["obstacle_prediction_outside_volume"] += 1
+            return absent
         self.counters["obstacle_predictions"] += 1
-        return Prediction(True, x, tau, s.stamp, rec.arrival, name, 0)
+        return Prediction(True, x, tau, s.stamp, rec.arrival, name, 0, np.zeros(3), "off", *clock)
 
     def status(self):
         """All counters and the delay estimator's state, flat (for diagnostics and logs)."""
@@ -226,6 +322,7 @@ class StateEstimatorCore:
         d.update(("delay_" + k, v) for k, v in self.delay.status().items())
         d.update(("history_" + k, v) for k, v in self.history.counters.items())
         d.update(("disturbance_" + k, v) for k, v in self.observer.status().items())
+        d.update(("clock_" + k, v) for k, v in self.clock.status().items())
         d["predictor"] = self.predictor.name
         d["compensation"] = self.compensation
         return d

@@ -11,7 +11,11 @@ Timing (docs/interfaces.md, "Timing of a prediction"). A PredictedState estimate
 
 (d_up: the uplink delay of that odometry), the moment a command stamped when the prediction
 was made lands on the drone (now + solve + d_down). With compensation off (tau = 0) T_x is the
-measurement time. ``uplink_delay`` < 0 ("auto") takes d_up = measurement_received -
+measurement time. ``uplink_delay`` >= 0 fixes d_up. ``uplink_delay`` < 0 ("auto"): once the
+state estimator has synchronised the onboard clock (``clock_synced``; onboard = edge +
+``clock_offset``, docs/interfaces.md "Clocks"), d_up = measurement_received - (measurement_stamp -
+clock_offset) (counted ``clock_offset_used``; outside [0, max_clock_offset] it is clamped and
+counted ``uplink_delay_implausible``); before that, d_up = measurement_received -
 measurement_stamp when that is plausible (0..max_clock_offset: the clocks agree, as in the
 one-machine simulation), else 0 (counted as ``clock_unsynced``: the reference is then up to
 d_up late). The reference (points[i] due at header.stamp + i dt) is resampled at
@@ -27,6 +31,20 @@ skipped (busy) optimizer call uses the one fallback, contract.fallback_command: 
 plan shifted by the steps since, then hover. The optimizer keeps no plan of its own. Hover is
 the input that balances gravity and the latest state's disturbance estimate d, so a fallback
 does not sink a drone heavier than the model.
+
+Health (ControlStamped.health, docs/interfaces.md "Edge health"): every command sent is OPTIMAL
+(solved this step on a fresh state), DEGRADED (the shifted plan, at most ``blind_after`` old, on a
+fresh state) or BLIND (hover, a stale state, an older plan). BLIND commands are still sent (the
+loop-back and the onboard log show the edge is alive) but the onboard arbiter does not fly them:
+to the drone they are silence, and its link-loss failsafe takes over.
+
+Input times: an input refused for its time (a reference due more than
+``reference_future_tolerance`` after its arrival, a prediction made more than
+``state_future_tolerance`` after it, or one not newer than the last kept) is counted
+(``*_future``, ``*_out_of_order``); so that no refusal locks out later genuine inputs, a stream
+whose every input has been refused for ``resync_after`` while inputs keep arriving takes its
+newest valid one as the new baseline (``reference_resync``, ``state_resync``,
+``obstacle_resync``, with a warning).
 """
 import collections
 import math
@@ -35,15 +53,29 @@ import numpy as np
 
 from paced5g_control.contract import MpcRequest, Plan, clip_command, fallback_command
 from paced5g_control.model import NU, NX
-from paced5g_msgs.modes import MODE_NAMES, MODE_OPTIMAL, MODE_UNCOMPENSATED
+from paced5g_msgs.modes import (
+    HEALTH_BLIND,
+    HEALTH_DEGRADED,
+    HEALTH_NAMES,
+    HEALTH_OPTIMAL,
+    MODE_NAMES,
+    MODE_OPTIMAL,
+    MODE_SHIFTED,
+    MODE_UNCOMPENSATED,
+)
 
 StateInput = collections.namedtuple(
-    "StateInput", "x tau measurement_stamp measurement_received made_at active predictor disturbance")
-StateInput.__new__.__defaults__ = (None,)
+    "StateInput", "x tau measurement_stamp measurement_received made_at active predictor disturbance "
+                  "clock_offset clock_synced")
+StateInput.__new__.__defaults__ = (None, 0.0, False)
 StateInput.__doc__ = ("A PredictedState as numbers: x ndarray(8) (obstacle: [p, v] 6), tau [s], "
                       "measurement_stamp [s source clock], measurement_received and made_at [s edge], "
-                      "active, predictor name, disturbance d ndarray(3) [m/s^2] (UAV; None: 0).")
+                      "active, predictor name, disturbance d ndarray(3) [m/s^2] (UAV; None: 0), "
+                      "clock_offset [s] (onboard = edge + offset) and whether it is known (clock_synced).")
 
+MpcOutput = collections.namedtuple("MpcOutput", "u mode seq health")
+MpcOutput.__doc__ = ("What MpcCore.finish sends: u ndarray(3) [F N, phi_d rad, theta_d rad], mode and health "
+                     "(paced5g_msgs.modes), seq; all None when nothing is sent yet.")
 
 
 def state_input(prediction, made_at):
@@ -51,7 +83,7 @@ def state_input(prediction, made_at):
     side of the uav/ and obstacle/predicted_state topics, without the message in between."""
     p = prediction
     return StateInput(p.x, p.tau, p.measurement_stamp, p.measurement_received, made_at, p.active, p.predictor,
-                      p.disturbance)
+                      p.disturbance, float(getattr(p, "clock_offset", 0.0)), bool(getattr(p, "clock_synced", False)))
 
 
 ReferenceInput = collections.namedtuple("ReferenceInput", "stamp dt positions velocities accelerations")
@@ -62,7 +94,30 @@ COUNTERS = ("steps", "sent", "no_state", "no_reference", "state_invalid", "state
             "reference_extrapolated", "reference_clamped", "obstacle_invalid", "obstacle_out_of_order",
             "obstacle_absent", "obstacle_stale", "clock_unsynced", "optimizer_unsolved", "optimizer_failure",
             "optimizer_timeout", "optimizer_busy", "deadline_missed", "not_started", "mode_optimal", "mode_shifted", "mode_hover",
-            "mode_uncompensated")
+            "mode_uncompensated", "reference_future", "reference_resync", "state_future", "state_resync",
+            "obstacle_future", "obstacle_resync", "clock_offset_used", "uplink_delay_implausible",
+            "optimizer_abandoned", "health_optimal", "health_degraded", "health_blind")
+
+
+class Resync:
+    """The no-lock-out rule of one input stream: after every input has been refused for its time
+    for ``after`` seconds, with no gap longer than that between refusals (inputs keep arriving),
+    the next refused one that is otherwise valid is to be taken as the new baseline."""
+
+    def __init__(self, after):
+        self.after = float(after)
+        self.since = None              # first refusal of the current streak
+        self.last = None               # latest refusal
+
+    def accepted(self):
+        self.since = self.last = None
+
+    def refused(self, t):
+        """A refusal at ``t`` [s]; True: the streak has lasted ``after``, take this input."""
+        if self.since is None or not 0.0 <= t - self.last <= self.after:
+            self.since = t             # a new streak: the first refusal, or the inputs had stopped
+        self.last = t
+        return t - self.since >= self.after
 
 
 
@@ -112,54 +167,90 @@ def sample_reference(ref, t0, dt, n, max_extrapolation):
 class MpcCore:
     """Holds the latest inputs, builds requests, turns answers into safe commands."""
 
-    def __init__(self, cfg, nmpc_cfg, model):
+    def __init__(self, cfg, nmpc_cfg, model, warn=None):
+        """``warn``: a callable taking a message (the node's rospy.logwarn) for resynchronisations."""
         self.cfg, self.nmpc, self.model = cfg, nmpc_cfg, model
         cfg.check_with(nmpc_cfg)
+        self.warn = warn or (lambda _msg: None)
         self.counters = collections.OrderedDict((k, 0) for k in COUNTERS)
         self.state = None
         self.obstacle = None
         self.reference = None
+        self.resync = {k: Resync(cfg.resync_after) for k in ("state", "obstacle", "reference")}
         self.u_prev = None            # last command sent
         self.seq = 0
         self.plan = Plan()            # last solved plan, for the fallback
+        self.plan_stamp = None        # stamp [s edge] of the step that solved it
+        self.plan_age = math.inf      # age of the plan behind the last command sent [s] (0: solved then)
         self.compensated = True       # the state of the current step's request was predicted
+        self.fresh = False            # the current step built a request: its state is fresh
+        self.now = None               # the current step's stamp [s edge]
         self.predicted = None         # predicted positions (K, 3) behind the last command sent, or None
 
     def count(self, key, n=1):
         self.counters[key] = self.counters.get(key, 0) + n
 
     # --- inputs ---------------------------------------------------------------------------
-    def on_state(self, st):
-        """A UAV prediction. Returns True if kept (finite, active, newer than the last one)."""
+    def _timely(self, kind, t_new, newer, ahead, tolerance, arrival):
+        """The time checks of an otherwise valid input of stream ``kind``: refused (counted) when it
+        is ``ahead`` of its ``arrival`` [s edge, None: unknown, not checked] by more than
+        ``tolerance`` or not ``newer`` than the last kept; True when it is to be kept, also as the
+        new baseline after ``resync_after`` of refusals (:class:`Resync`, measured on ``arrival``,
+        else on the input's own time ``t_new``)."""
+        gate = self.resync[kind]
+        t = t_new if arrival is None else arrival
+        if arrival is not None and ahead > tolerance:
+            self.count(kind + "_future")
+            gate.refused(t)
+            return False
+        if not newer:
+            if not gate.refused(t):
+                self.count(kind + "_out_of_order")
+                return False
+            self.count(kind + "_resync")
+            self.warn("mpc: every %s refused as out of order for %.2f s: taking the newest as the new baseline"
+                      % (kind, gate.after))
+        gate.accepted()
+        return True
+
+    def on_state(self, st, now=None):
+        """A UAV prediction that arrived at ``now`` [s edge] (None: not checked against it). Returns
+        True if kept (finite, active, made not after its arrival, newer than the last one)."""
         if not st.active:
             self.count("state_inactive")
             return False
-        vals = (st.tau, st.measurement_stamp, st.measurement_received, st.made_at)
+        vals = (st.tau, st.measurement_stamp, st.measurement_received, st.made_at, st.clock_offset)
         d_ok = st.disturbance is None or (len(st.disturbance) == 3 and np.all(np.isfinite(st.disturbance)))
         if len(st.x) != NX or not (np.all(np.isfinite(st.x)) and all(math.isfinite(v) for v in vals)) \
                 or st.tau < 0 or not d_ok:
             self.count("state_invalid")
             return False
-        if self.state is not None and st.measurement_stamp <= self.state.measurement_stamp \
-                and st.made_at <= self.state.made_at:
-            self.count("state_out_of_order")
+        last = self.state
+        newer = last is None or st.measurement_stamp > last.measurement_stamp or st.made_at > last.made_at
+        ahead = st.made_at - now if now is not None else 0.0
+        if not self._timely("state", st.made_at, newer, ahead, self.cfg.state_future_tolerance, now):
             return False
         self.state = st
         return True
 
-    def on_obstacle(self, ob):
-        """An obstacle prediction; an inactive one replaces the last (the obstacle is gone)."""
-        if ob.active and not (len(ob.x) >= 6 and np.all(np.isfinite(ob.x[:6])) and math.isfinite(ob.made_at)):
+    def on_obstacle(self, ob, now=None):
+        """An obstacle prediction that arrived at ``now``; an inactive one replaces the last (the
+        obstacle is gone)."""
+        if not math.isfinite(ob.made_at) or (ob.active and not (len(ob.x) >= 6 and np.all(np.isfinite(ob.x[:6])))):
             self.count("obstacle_invalid")
             self.obstacle = None
             return False
-        if self.obstacle is not None and ob.made_at < self.obstacle.made_at:
-            self.count("obstacle_out_of_order")
+        newer = self.obstacle is None or ob.made_at >= self.obstacle.made_at
+        ahead = ob.made_at - now if now is not None else 0.0
+        if not self._timely("obstacle", ob.made_at, newer, ahead, self.cfg.state_future_tolerance, now):
             return False
         self.obstacle = ob
         return True
 
-    def on_reference(self, ref):
+    def on_reference(self, ref, now=None):
+        """A reference that arrived at ``now`` [s edge] (None: not checked against it). Returns True
+        if kept (finite, points[0] not due more than reference_future_tolerance after its arrival,
+        newer than the last one)."""
         P = np.asarray(ref.positions, dtype=float)
         ok = (P.ndim == 2 and P.shape[0] >= 2 and P.shape[1] == 3 and ref.dt > 0 and math.isfinite(ref.stamp)
               and all(np.asarray(a, dtype=float).shape == P.shape and np.all(np.isfinite(a))
@@ -167,8 +258,9 @@ class MpcCore:
         if not ok:
             self.count("reference_invalid")
             return False
-        if self.reference is not None and ref.stamp <= self.reference.stamp:
-            self.count("reference_out_of_order")
+        newer = self.reference is None or ref.stamp > self.reference.stamp
+        ahead = ref.stamp - now if now is not None else 0.0
+        if not self._timely("reference", ref.stamp, newer, ahead, self.cfg.reference_future_tolerance, now):
             return False
         self.reference = ref
         return True
@@ -176,10 +268,16 @@ class MpcCore:
     # --- one step ---------------------------------------------------------------------------
     def state_time(self, st):
         """T_x: edge time the predicted state refers to (module docstring)."""
-        d_up = self.cfg.uplink_delay
-        if d_up < 0:
+        d_up, d_max = self.cfg.uplink_delay, self.cfg.max_clock_offset
+        if d_up < 0 and st.clock_synced:
+            self.count("clock_offset_used")
+            d_up = st.measurement_received - (st.measurement_stamp - st.clock_offset)
+            if not 0.0 <= d_up <= d_max:
+                self.count("uplink_delay_implausible")
+                d_up = min(max(d_up, 0.0), d_max)
+        elif d_up < 0:
             d_up = st.measurement_received - st.measurement_stamp
-            if not 0.0 <= d_up <= self.cfg.max_clock_offset:
+            if not 0.0 <= d_up <= d_max:
                 self.count("clock_unsynced")
                 d_up = 0.0
         return st.measurement_received + st.tau - d_up
@@ -190,6 +288,7 @@ class MpcCore:
         info: reason, tau, reference_offset (the edge time the state refers to minus the
         reference's stamp), send."""
         self.count("steps")
+        self.now, self.fresh = now, False
         info = {"reason": "", "tau": 0.0, "reference_offset": 0.0, "send": True}
         if self.state is None or self.reference is None:
             info.update(reason="no_state" if self.state is None else "no_reference", send=self.u_prev is not None)
@@ -197,7 +296,8 @@ class MpcCore:
             return None, info
         st, ref, c = self.state, self.reference, self.nmpc
         info["tau"] = st.tau
-        if now - st.made_at > self.cfg.state_max_age:
+        age = now - st.made_at           # (a state made in the future, taken without an arrival check: not fresh)
+        if age > self.cfg.state_max_age or -age > self.cfg.state_future_tolerance:
             self.count("state_stale")
             info["reason"] = "state_stale"
             return None, info
@@ -223,6 +323,7 @@ class MpcCore:
         else:
             req.obstacle_active = True
             req.obstacle_pos, req.obstacle_vel = np.asarray(ob.x[0:3], float), np.asarray(ob.x[3:6], float)
+        self.fresh = True
         return req, info
 
     def disturbance(self):
@@ -233,34 +334,44 @@ class MpcCore:
         return np.asarray(st.disturbance, dtype=float)
 
     def finish(self, result, failure=""):
-        """The command for this step from the optimizer's MpcResult (None: no answer; ``failure``
-        names the counter to bump, "" when prepare already counted the reason).
+        """The command for this step (the one :meth:`prepare` opened) from the optimizer's
+        MpcResult (None: no answer; ``failure`` names the counter to bump, "" when prepare
+        already counted the reason).
 
         The one fallback: without a solved, finite answer the last solved plan is shifted on,
-        then hover. Returns (u ndarray(3), mode, seq): finite and inside the bounds and the
-        rate bounds around the last command whatever ``result`` holds. Until the optimizer has
-        produced a first solved command nothing is sent: (None, None, None), counted as
-        ``not_started``.
+        then hover. Returns an MpcOutput (u ndarray(3), mode, seq, health): u finite and inside
+        the bounds and the rate bounds around the last command whatever ``result`` holds;
+        health OPTIMAL (solved on this step's fresh state), DEGRADED (the shifted plan, at most
+        ``blind_after`` old, fresh state) or BLIND (anything else); :attr:`plan_age` is the age
+        of the plan behind it. Until the optimizer has produced a first solved command nothing
+        is sent: all None, counted as ``not_started``.
         """
         u, failure = self._solved_input(result, failure)
         if failure:
             self.count(failure)
         if self.u_prev is None and u is None:
             self.count("not_started")
-            return None, None, None
+            return MpcOutput(None, None, None, None)
         hover = self.model.hover_input(self.disturbance())
         u_prev = self.u_prev if self.u_prev is not None else hover
         if u is not None:
             mode = MODE_OPTIMAL if self.compensated else MODE_UNCOMPENSATED
             u = clip_command(u, u_prev, self.nmpc)
             self._keep_plan(result)
+            self.plan_stamp, self.plan_age = self.now, 0.0
+            health = HEALTH_OPTIMAL if self.fresh else HEALTH_BLIND
         else:
             u, mode, self.predicted = fallback_command(self.plan, u_prev, hover, self.nmpc)
+            known = self.plan_stamp is not None and self.now is not None
+            self.plan_age = self.now - self.plan_stamp if known else math.inf
+            recent = mode == MODE_SHIFTED and self.plan_age <= self.cfg.blind_after
+            health = HEALTH_DEGRADED if self.fresh and recent else HEALTH_BLIND
         self.count("mode_" + MODE_NAMES[mode])
+        self.count("health_" + HEALTH_NAMES[health])
         self.u_prev = u
         self.seq += 1
         self.count("sent")
-        return u, mode, self.seq
+        return MpcOutput(u, mode, self.seq, health)
 
     @staticmethod
     def _solved_input(result, failure):

@@ -4,17 +4,21 @@ Needs the generated message modules (genpy) but no master: importable wherever t
 is built. Times are converted to float seconds on the way in and back on the way out. The
 SolveMpc service carries flat row-major float64 arrays (one block each way instead of 61
 reference points and their sub-messages): they are filled from and read into numpy arrays.
+:class:`OptimizerClient` is the mpc's side of that service.
 """
 import math
+import threading
+import time
 
 import numpy as np
 import rospy
 
+from paced5g_control.bounded_call import BoundedCall
 from paced5g_control.contract import MpcRequest, MpcResult
 from paced5g_control.model import NU, NX
 from paced5g_control.mpc_core import ReferenceInput, StateInput
 from paced5g_msgs.msg import ControlStamped, MpcDiagnostics
-from paced5g_msgs.srv import SolveMpcRequest, SolveMpcResponse
+from paced5g_msgs.srv import SolveMpc, SolveMpcRequest, SolveMpcResponse
 
 FRAME = "world"
 
@@ -50,7 +54,8 @@ def state_from_msg(msg):
     """PredictedState -> StateInput (UAV: x has 8 entries, [p, v, roll, pitch])."""
     x = np.array(_xyz(msg.position) + _xyz(msg.velocity) + [msg.roll, msg.pitch], dtype=float)
     return StateInput(x, float(msg.tau), _sec(msg.measurement_stamp), _sec(msg.measurement_received),
-                      _sec(msg.header.stamp), bool(msg.active), msg.predictor, np.array(_xyz(msg.disturbance)))
+                      _sec(msg.header.stamp), bool(msg.active), msg.predictor, np.array(_xyz(msg.disturbance)),
+                      float(msg.clock_offset), bool(msg.clock_synced))
 
 
 def reference_from_msg(msg):
@@ -120,7 +125,8 @@ def result_from_response(r):
                      predicted_positions=_rows(r.predicted_positions, 3), u_plan=_rows(r.u_plan, NU))
 
 
-def command_msg(u, mode, seq, stamp, duration):
+def command_msg(u, mode, seq, stamp, duration, health):
+    """ControlStamped of one MpcCore.finish output (onboard_stamp stays zero: the drone writes it)."""
     c = ControlStamped()
     c.header.stamp = _time(stamp)
     c.header.frame_id = FRAME
@@ -129,16 +135,18 @@ def command_msg(u, mode, seq, stamp, duration):
     c.yaw_rate = 0.0
     c.duration = float(duration)
     c.mode = int(mode)
+    c.health = int(health)
     return c
 
 
-def diagnostics_msg(res, stamp, seq, mode, tau=0.0, reference_offset=0.0, predicted=None):
-    """MpcDiagnostics of one step: the command's ``mode``, the optimizer's MpcResult (None: the
-    step had no answer) and the ``predicted`` positions (K, 3) behind the command sent."""
+def diagnostics_msg(res, stamp, seq, mode, tau=0.0, reference_offset=0.0, predicted=None, health=0, plan_age=0.0):
+    """MpcDiagnostics of one step: the command's ``mode`` and ``health``, the age of the plan
+    behind it, the optimizer's MpcResult (None: the step had no answer) and the ``predicted``
+    positions (K, 3) behind the command sent."""
     d = MpcDiagnostics()
     d.header.stamp = _time(stamp)
     d.header.frame_id = FRAME
-    d.seq, d.mode = int(seq), int(mode)
+    d.seq, d.mode, d.health, d.plan_age = int(seq), int(mode), int(health), float(plan_age)
     d.tau, d.reference_offset = float(tau), float(reference_offset)
     d.min_obstacle_distance = math.inf
     d.predicted_positions = _flat(predicted)
@@ -149,3 +157,65 @@ def diagnostics_msg(res, stamp, seq, mode, tau=0.0, reference_offset=0.0, predic
     d.iterations, d.solve_time, d.cost = int(res.iterations), float(res.solve_time), float(res.cost)
     d.obstacle_violation, d.min_obstacle_distance = float(res.obstacle_violation), float(res.min_obstacle_distance)
     return d
+
+
+class OptimizerClient:
+    """The mpc's calls of ``optimizer/solve``: one persistent connection, dropped after any failure
+    and re-made by the next call (which looks the service up again, so a respawned optimizer is
+    used from the first call after it has registered); every call bounded by
+    bounded_call.BoundedCall (late: "timeout", then "busy"; hung past ``abandon_after``:
+    abandoned, the connection closed, a fresh one at once)."""
+
+    def __init__(self, service, abandon_after):
+        self.service = service
+        self._lock = threading.Lock()      # the proxy is swapped by the caller and by the worker
+        self._proxy = None
+        self.calls = BoundedCall(self._call, abandon_after, on_abandon=self.drop)
+
+    def solve(self, req_msg, timeout):
+        """bounded_call.Outcome of one SolveMpc call; ``value`` is the SolveMpcResponse when 'ok'."""
+        return self.calls.call(req_msg, timeout)
+
+    def _call(self, req_msg):
+        with self._lock:
+            if self._proxy is None:
+                self._proxy = rospy.ServiceProxy(self.service, SolveMpc, persistent=True)
+            proxy = self._proxy
+        try:
+            return proxy(req_msg)
+        except Exception:
+            self.drop(proxy)
+            raise
+
+    def drop(self, proxy=None):
+        """Close the connection (``proxy``: only if it still is that one, so a late failure of an
+        abandoned call cannot close its successor's)."""
+        with self._lock:
+            if self._proxy is None or (proxy is not None and proxy is not self._proxy):
+                return
+            p, self._proxy = self._proxy, None
+        try:
+            p.close()                      # shuts the socket down: a read blocked on it returns
+        except Exception:  # noqa: BLE001 - closing a broken connection
+            pass
+
+    def wait(self, timeout, period):
+        """Block until the master knows the service (True) or ``timeout`` [s] passed (False),
+        looking every ``period`` [s]: a respawned mpc starts calling within one period of the
+        optimizer's registration (rospy.wait_for_service sleeps 0.3 s between its tries)."""
+        master = rospy.get_master()
+        end = time.monotonic() + timeout
+        while not rospy.is_shutdown():
+            try:
+                if master.lookupService(self.service)[0] == 1:
+                    return True
+            except Exception:  # noqa: BLE001 - the master is not reachable (yet)
+                pass
+            if time.monotonic() >= end:
+                return False
+            time.sleep(period)
+        return False
+
+    def close(self):
+        self.calls.close()
+        self.drop()

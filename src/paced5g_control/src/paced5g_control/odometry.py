@@ -3,6 +3,12 @@
 Conventions (docs/interfaces.md): ``twist.twist.linear`` is the WORLD-frame velocity; the
 orientation is the body attitude quaternion, ZYX Euler (yaw, pitch, roll); an obstacle with
 ``pose.covariance[0] < 0`` is inactive (a NaN there counts as inactive too).
+
+The one place that says what an odometry may hold: :func:`odometry_from_msg` refuses NaN/inf and
+a broken quaternion, :func:`sample_problem` the same for a sample built by a caller, and
+:func:`limit_problem` what no flight produces (outside the flight volume, faster than
+``max_speed``: a corrupt or mis-scaled source), with the ``state_estimator/limits`` of
+config/estimator.yaml. The estimator core applies the last one to every sample it is given.
 """
 import collections
 import math
@@ -57,7 +63,93 @@ def sample_problem(sample):
     return None
 
 
+def limit_problem(sample, limits):
+    """Why a finite OdometrySample is implausible under ``limits`` (params.OdometryLimits), or
+    None: "outside_volume" (a position outside [volume_min, volume_max]) or "too_fast" (|v| above
+    max_speed)."""
+    if not inside_volume(sample.position, limits):
+        return "outside_volume"
+    if float(np.linalg.norm(sample.velocity)) > limits.max_speed:
+        return "too_fast"
+    return None
+
+
+def inside_volume(position, limits):
+    """True when ``position`` (3,) [m] lies in the flight volume of ``limits`` (finite too)."""
+    p = np.asarray(position, dtype=float)
+    return bool(np.all(np.isfinite(p)) and np.all(p >= np.asarray(limits.volume_min))
+                and np.all(p <= np.asarray(limits.volume_max)))
+
+
 def state_vector(sample):
     """The model state x = [p, v, phi, theta] (ndarray(8)) of an OdometrySample (yaw dropped:
     the paper holds yaw at 0)."""
     return np.concatenate([sample.position, sample.velocity, [sample.roll, sample.pitch]])
+
+
+class StampGate:
+    """Time sanity of one odometry stream (UAV or obstacle): which stamps to accept, and the
+    resynchronisation that keeps a refused stamp from locking out the genuine ones after it.
+
+    ``lag = arrival - stamp`` is the uplink delay minus the clock offset: the same for every
+    genuine sample but for jitter. :meth:`check` refuses
+
+    - "out_of_order": a stamp not after the last accepted one (the predictor starts from the newest);
+    - "future": (a) with a clock offset given, ``stamp - offset > arrival + future_tolerance``
+      (measured after it arrived); (b) always, a lag below the smallest of the samples accepted
+      in the last ``jump_window`` by more than ``jump_tolerance``: the stamp jumped ahead of them by
+      more than the arrival gap allows. (Against the last accepted sample alone, a drop of the
+      uplink delay by more than the tolerance on a reordering link would refuse every new
+      sample: the tunnel drops the older ones still in flight.)
+
+    No lock-out: when every sample has been refused for ``resync_after`` seconds while they kept
+    coming (no gap above ``resync_after`` between two), the newest becomes the new baseline
+    (``check`` returns resync True; the caller accepts it and counts it).
+    """
+
+    def __init__(self, limits):
+        self.limits = limits
+        self.last_stamp = None      # of the last accepted sample [s source clock]
+        self._lags = collections.deque()   # (arrival, lag) of accepted samples, lags increasing
+        self._refused_since = None  # arrival of the first refused sample of the current episode
+        self._last_refused = None
+
+    def check(self, stamp, arrival, offset=None):
+        """Returns (reason, resync): (None, False) accepted; (reason, False) refused; (reason,
+        True) refused but taken as the new baseline."""
+        stamp, arrival = float(stamp), float(arrival)
+        reason = self._problem(stamp, arrival, offset)
+        if reason is None:
+            self._accept(stamp, arrival)
+            return None, False
+        lim = self.limits
+        if self._refused_since is None or arrival - self._last_refused > lim.resync_after:
+            self._refused_since = arrival       # a new episode: the samples had stopped in between
+        self._last_refused = arrival
+        if arrival - self._refused_since < lim.resync_after:
+            return reason, False
+        self._lags.clear()
+        self._accept(stamp, arrival)
+        return reason, True
+
+    def _problem(self, stamp, arrival, offset):
+        lim = self.limits
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            return "out_of_order"
+        if offset is not None and stamp - offset > arrival + lim.future_tolerance:
+            return "future"
+        lags = self._lags
+        while lags and lags[0][0] < arrival - lim.jump_window:
+            lags.popleft()
+        if lags and arrival - stamp < lags[0][1] - lim.jump_tolerance:
+            return "future"
+        return None
+
+    def _accept(self, stamp, arrival):
+        lag = arrival - stamp
+        lags = self._lags
+        while lags and lags[-1][1] >= lag:
+            lags.pop()                      # never the window's minimum again
+        lags.append((arrival, lag))
+        self.last_stamp = stamp
+        self._refused_since = None

@@ -258,16 +258,25 @@ class MpcConfig(Params):
     uplink_delay: float = -1.0       # d_up for the alignment [s]; < 0: auto (see mpc_core)
     max_clock_offset: float = 0.5    # auto d_up is trusted up to this [s]
     max_extrapolation: float = 0.5   # beyond the reference's ends, extrapolate this long [s]
+    blind_after: float = 0.5         # a fallback from a solved plan older than this is BLIND [s]
+    reference_future_tolerance: float = 0.5  # a reference stamped this far after its arrival is refused [s]
+    state_future_tolerance: float = 0.1      # a prediction made (edge clock) this far after its arrival is refused [s]
+    resync_after: float = 0.2        # an input stream refused (time) this long: its newest valid input is accepted [s]
+    abandon_after: float = 0.5       # an optimizer call outstanding this long is abandoned, the connection re-made [s]
     service: str = "optimizer/solve"
     service_wait: float = 60.0       # wait this long for the optimizer at start-up [s] (first compile ~1 min)
 
     def check(self):
         s = self.SECTION
-        _positive(s, self, ("time_budget", "state_max_age"))
+        _positive(s, self, ("time_budget", "state_max_age", "blind_after", "resync_after", "abandon_after"))
         _positive(s, self, ("wait_for_state", "reference_max_age", "obstacle_max_age", "max_clock_offset",
-                            "max_extrapolation", "service_wait"), strict=False)
+                            "max_extrapolation", "service_wait", "reference_future_tolerance",
+                            "state_future_tolerance"), strict=False)
         if not self.service:
             raise ValueError("%s.service must name the optimizer's service" % s)
+        if not self.abandon_after >= self.time_budget:
+            raise ValueError("%s.abandon_after (%g s) must be >= time_budget (%g s)"
+                             % (s, self.abandon_after, self.time_budget))
 
     def check_with(self, nmpc):
         """What depends on the period: a step's wait for a prediction must end within it."""
@@ -293,6 +302,10 @@ class DelayConfig(Params):
     outlier_floor: float = 0.01      # smallest robust sigma [s]
     ewma_weight: float = 0.05        # method ewma: weight of the newest sample
     window: int = 60                 # method window: samples averaged
+    change_detection: bool = True    # restart the estimate on a lasting delay change (False: eq. 5 exactly)
+    change_samples: int = 6          # ... when this many samples in a row lie on one side of tau_hat
+    change_k: float = 4.0            # ... by more than this many robust sigmas
+    change_floor: float = 0.02       # ... and more than this [s]
 
     def check(self):
         s = self.SECTION
@@ -306,6 +319,10 @@ class DelayConfig(Params):
             raise ValueError("%s.ewma_weight must be in (0, 1], got %r" % (s, self.ewma_weight))
         if self.window < 1:
             raise ValueError("%s.window must be >= 1, got %r" % (s, self.window))
+        if self.change_samples < 3:
+            raise ValueError("%s.change_samples must be >= 3 (a median of fewer is not robust), got %r"
+                             % (s, self.change_samples))
+        _positive(s, self, ("change_k", "change_floor"))
 
 
 @dataclass
@@ -341,6 +358,29 @@ class DisturbanceConfig(Params):
 
 
 @dataclass
+class OdometryLimits(Params):
+    """What an odometry may say (paced5g_control.odometry.limit_problem and the time checks of
+    estimation_core): ``state_estimator/limits``. Positions [m, world], speed [m/s], times [s]."""
+
+    SECTION = "state_estimator.limits"
+
+    volume_min: tuple = (-10.0, -10.0, -1.0)  # the flight volume's lower corner [m]
+    volume_max: tuple = (10.0, 10.0, 10.0)    # ... and upper corner [m]
+    max_speed: float = 20.0          # a faster odometry is refused [m/s]
+    future_tolerance: float = 0.05   # stamp - clock_offset later than its arrival by more: refused [s]
+    jump_tolerance: float = 0.1      # stamp ahead of the recent ones by more than their arrival gap + this: refused [s]
+    jump_window: float = 10.0        # "the recent ones": accepted in this long [s]
+    resync_after: float = 0.2        # everything refused for this long: the newest is the new baseline [s]
+
+    def check(self):
+        s = self.SECTION
+        if not all(lo < hi for lo, hi in zip(self.volume_min, self.volume_max)):
+            raise ValueError("%s: volume_min must be below volume_max on every axis, got %r, %r"
+                             % (s, self.volume_min, self.volume_max))
+        _positive(s, self, ("max_speed", "future_tolerance", "jump_tolerance", "jump_window", "resync_after"))
+
+
+@dataclass
 class EstimatorConfig(Params):
     """The state estimator pod (paced5g_control.estimation_core), ``state_estimator``."""
 
@@ -354,6 +394,9 @@ class EstimatorConfig(Params):
     obstacle_max_age: float = 0.5    # obstacle odometry older than this is treated as absent [s]
     max_tau: float = 0.5             # predictions never reach further than this [s]
     history_size: int = 256          # commands kept for the rollout
+    clock_window: float = 10.0       # onboard clock offset: loop-backs of the last this long [s] (clock_offset.py)
+    clock_rtt_margin: float = 0.01   # ... whose round trip is within this of their fastest [s]
+    limits: OdometryLimits = field(default_factory=OdometryLimits)
     delay: DelayConfig = field(default_factory=DelayConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     # read by the node only (nodes/state_estimator), not by the core [s]; 0: off
@@ -365,8 +408,9 @@ class EstimatorConfig(Params):
         _one_of(s, "predictor", self.predictor, PREDICTORS)
         _one_of(s, "paper_position_velocity", self.paper_position_velocity, PAPER_POSITION_VELOCITY)
         _one_of(s, "obstacle_model", self.obstacle_model, OBSTACLE_MODELS)
-        _positive(s, self, ("rollout_max_step", "obstacle_max_age", "history_size"))
-        _positive(s, self, ("max_tau", "log_period", "diagnostics_period"), strict=False)
+        _positive(s, self, ("rollout_max_step", "obstacle_max_age", "history_size", "clock_window"))
+        _positive(s, self, ("max_tau", "log_period", "diagnostics_period", "clock_rtt_margin"), strict=False)
+        self.limits.check()
         self.delay.check()
         self.disturbance.check()
 
@@ -376,7 +420,7 @@ class EstimatorConfig(Params):
 
 @dataclass
 class TrajectoryConfig(Params):
-    """The trajectory generator (paced5g_control.trajectory); dt, N and rate come from nmpc."""
+    """The trajectory generator (paced5g_control.trajectory, .reference_clock); dt, N and rate come from nmpc."""
 
     SECTION = "trajectory_generator"
 
@@ -394,12 +438,25 @@ class TrajectoryConfig(Params):
                                                      [16.0, 0.0, 1.0, 0.8]])  # rows [t s, x m, y m, z m]
     file: str = ""                   # waypoints from a CSV (rows t,x,y,z) instead
     loop: bool = False               # waypoints: repeat after the last one
+    # pause and rejoin (paced5g_control.reference_clock)
+    pause: bool = True               # pause the shape while no command is looped back (false: never)
+    pause_after: float = 0.3         # no cmd_old for this long: the drone is not flying our commands [s]
+    rejoin_speed: float = 0.3        # rejoin the frozen point along a line at most this fast [m/s]
+    rejoin_accel: float = 0.5        # ... and accelerating at most this much [m/s^2]
+    ramp_time: float = 2.0           # then the shape's time rate rises from 0 to 1 over this [s]
+    start_radius: float = 0.1        # a drone this close to the first point (horizontally, not above) takes off as ever [m]
+    odometry_max_age: float = 0.5    # older uav/odometry is no drone position [s]
+    volume_min: tuple = (-10.0, -10.0, -1.0)   # odometry outside [volume_min, volume_max] is dropped [m]
+    volume_max: tuple = (10.0, 10.0, 10.0)
 
     def check(self):
         s = self.SECTION
         _one_of(s, "shape", self.shape, SHAPES)
-        _positive(s, self, ("radius",))
-        _positive(s, self, ("extra_points", "hold", "speed"), strict=False)
+        _positive(s, self, ("radius", "pause_after", "rejoin_speed", "rejoin_accel", "odometry_max_age"))
+        _positive(s, self, ("extra_points", "hold", "speed", "ramp_time", "start_radius"), strict=False)
+        if not all(lo < hi for lo, hi in zip(self.volume_min, self.volume_max)):
+            raise ValueError("%s.volume_min must be below volume_max on every axis, got %r and %r"
+                             % (s, self.volume_min, self.volume_max))
 
     def points(self, nmpc):
         """Points per published horizon - 1 (``sample_horizon``'s n): N + extra_points."""

@@ -4,17 +4,23 @@
 It publishes ``cmd_stamped`` at 30 Hz (hover commands), loops each one back on ``cmd_old`` after
 ``~delay`` seconds (edge clock; every OUTLIER_EVERY-th one OUTLIER_EXTRA later, which the
 estimator's outlier gate must reject), and publishes ``uav/odometry`` at 100 Hz for a drone flying at a
-constant velocity (every 25th odometry is NaN) and ``obstacle/odometry`` for a free-falling
-obstacle that turns inactive after ``~obstacle_active_for`` seconds.
+constant velocity (every 25th odometry is NaN, one is stamped 100 s ahead, one is at 1e6 m) and
+``obstacle/odometry`` for a free-falling obstacle that turns inactive after
+``~obstacle_active_for`` seconds. The drone's clock runs CLOCK_OFFSET behind the edge's: the
+odometry is stamped with it and each loop-back carries the drone's time of receipt
+(``onboard_stamp``, half the delay after the stamp), so the estimator must learn the offset.
 
 The delay checks hold the estimator to the loop-back delays this node actually realised and to
 eq. 5 message by message, not to the scripted delay within a tolerance: on a loaded machine this
 node and the estimator stall, and a stall is a real delay sample (a CI run failed in this test
-when it compared with the scripted delay).
+when it compared with the scripted delay). A long stall may even look like a change of the link
+to the change detector (six slow loop-backs in a row): the pair where ``changes`` rose restarts
+the mean, and eq. 5 is checked from there.
 
 Parameters: ~delay [s], ~compensation (what the estimator under test was configured with).
 """
 import bisect
+import copy
 import math
 import threading
 import unittest
@@ -31,6 +37,8 @@ OB_P, OB_V = (1.0, 0.0, 1.0), (-2.0, 0.0, 3.0)
 G = 9.81
 TIMEOUT = 20.0
 OUTLIER_EVERY, OUTLIER_EXTRA = 40, 0.2   # every 40th loop-back is held 200 ms longer (a link hiccup)
+CLOCK_OFFSET = -0.2        # the drone's clock - the edge's [s] (the mission's fault: 0.2 s behind)
+FUTURE_AT, FAR_AT = 151, 176             # these odometry: stamped 100 s ahead, at x = 1e6 m
 
 
 class Source:
@@ -68,7 +76,9 @@ class Source:
                 c.header.stamp = rospy.Time.from_sec(now)
                 self.pub_cmd.publish(c)
                 extra = OUTLIER_EXTRA if seq % OUTLIER_EVERY == 0 else 0.0
-                bisect.insort(pending, (now + self.delay + extra, seq, c))
+                back = copy.deepcopy(c)   # received on board half the delay later, on the drone's clock
+                back.onboard_stamp = rospy.Time.from_sec(now + 0.5 * self.delay + CLOCK_OFFSET)
+                bisect.insort(pending, (now + self.delay + extra, seq, back))
                 next_cmd += 1.0 / 30
             while pending and pending[0][0] <= now:
                 c = pending.pop(0)[2]
@@ -82,11 +92,15 @@ class Source:
 
     def _odometry(self, now, n):
         t = now - self.t0
-        stamp = rospy.Time.from_sec(now - 0.02)  # measured 20 ms before it reaches the edge
+        stamp = rospy.Time.from_sec(now - 0.02 + CLOCK_OFFSET)  # measured 20 ms before it reaches the edge
         m = _odom(stamp, [0.1 + V[0] * t, 1.0 + V[1] * t, 0.8], V)
         if n % 25 == 0:
             m.pose.pose.position.x = float("nan")
             self.nan_sent += 1
+        elif n == FUTURE_AT:
+            m.header.stamp = rospy.Time.from_sec(stamp.to_sec() + 100.0)
+        elif n == FAR_AT:
+            m.pose.pose.position.x = 1e6
         else:
             self.sent[stamp.to_sec()] = ([m.pose.pose.position.x, m.pose.pose.position.y, 0.8], V)
         self.pub_uav.publish(m)
@@ -160,19 +174,27 @@ class EstimatorTest(unittest.TestCase):
         # Each DelayEstimate says whether its own sample was folded in (samples went up by one)
         # or rejected (rejected went up by one); eq. 5 is checked message by message.
         self.assertEqual((delays[0].samples, delays[0].rejected), (1, 0), "the first loop-back was missed")
-        accepted, rejected, lost = [delays[0]], [], 0
+        change_samples = int(rospy.get_param("state_estimator/delay/change_samples"))
+        accepted, rejected, changed, lost = [delays[0]], [], [], 0
+        k = 1                       # samples in eq. 5's mean (since the start or the last change)
         for prev, d in zip(delays, delays[1:]):
             self.assertEqual(d.method, "cumulative")
-            if (d.samples, d.rejected) == (prev.samples + 1, prev.rejected):
+            if d.changes != prev.changes:   # the detector restarted the mean (a stall: see the docstring)
+                changed.append(d)
+                k = change_samples
+                accepted = []
+            elif (d.samples, d.rejected) == (prev.samples + 1, prev.rejected):
                 accepted.append(d)
+                k += 1
                 # eq. 5: tau_hat(k+1) = tau_hat(k) + (tau_new - tau_hat(k)) / (k+1)
-                self.assertAlmostEqual(d.tau_hat, prev.tau_hat + (d.tau_new - prev.tau_hat) / d.samples, delta=1e-12)
+                self.assertAlmostEqual(d.tau_hat, prev.tau_hat + (d.tau_new - prev.tau_hat) / k, delta=1e-12)
             elif (d.samples, d.rejected) == (prev.samples, prev.rejected + 1):
                 rejected.append(d)
                 self.assertEqual(d.tau_hat, prev.tau_hat)
             else:  # a DelayEstimate dropped on the way (a stalled subscriber): this pair says nothing
                 lost += 1
         self.assertLessEqual(lost, 2, "DelayEstimates lost on the way")
+        self.assertLessEqual(len(changed), 4, "the change detector fired on a steady link")
         looped = [self.source.looped[d.cmd_seq] for d in delays]
         self.assertAlmostEqual(_median(looped), self.delay, delta=0.005)   # most loop-backs: as scripted
         median = _median([d.tau_new for d in delays])
@@ -184,7 +206,7 @@ class EstimatorTest(unittest.TestCase):
         self.assertLessEqual(set(hiccups), {d.cmd_seq for d in rejected}, "a held loop-back was folded in")
         # and every sample far off (a held loop-back, a long stall of either node) is rejected
         for d in delays[10:]:
-            if abs(d.tau_new - median) > 0.1:
+            if abs(d.tau_new - median) > 0.1 and d not in changed:
                 self.assertIn(d, rejected, "a sample %.0f ms off the median was folded in"
                               % (1e3 * (d.tau_new - median)))
         # each sample is the realised loop-back plus ROS transport on loopback (>= 0, ms)
@@ -193,9 +215,16 @@ class EstimatorTest(unittest.TestCase):
         self.assertLess(_median(transport), 0.01)
         last = delays[-1]
         # tau_hat, eq. 5's mean of the accepted samples: their realised loop-back plus transport
-        mean_looped = sum(self.source.looped[d.cmd_seq] for d in accepted) / len(accepted)
-        self.assertGreaterEqual(last.tau_hat, mean_looped - 1e-3)
-        self.assertLess(last.tau_hat, mean_looped + 0.01)
+        if not changed:
+            mean_looped = sum(self.source.looped[d.cmd_seq] for d in accepted) / len(accepted)
+            self.assertGreaterEqual(last.tau_hat, mean_looped - 1e-3)
+            self.assertLess(last.tau_hat, mean_looped + 0.01)
+        else:   # restarted from a median of six, then eq. 5: near the recent samples
+            self.assertLess(abs(last.tau_hat - _median([d.tau_new for d in delays[-30:]])), 0.02)
+        # the drone's clock, from the loop-backs: t2 - (t1 + t4)/2 = offset - transport/2
+        self.assertTrue(last.clock_synced)
+        self.assertLess(abs(last.clock_offset - CLOCK_OFFSET), 0.005)
+        self.assertAlmostEqual(last.clock_offset_error, 0.5 * self.delay, delta=0.005)
         tau_hats = [(d.header.stamp.to_sec(), d.tau_hat) for d in delays]
 
         finite = [math.isfinite(a) for m in uav for a in (m.position.x, m.position.y, m.position.z, m.velocity.x,
@@ -203,12 +232,17 @@ class EstimatorTest(unittest.TestCase):
         self.assertTrue(all(finite), "a predicted state is not finite")
         self.assertTrue(all(m.active for m in uav))
         self.assertGreaterEqual(int(diag["uav_odom_non_finite"]), 10)   # the injected NaN odometry
+        # the stamp 100 s ahead and the 1e6 m one refused, nothing else (no lock-out after them)
+        self.assertEqual((int(diag.get("uav_odom_future", 0)), int(diag.get("uav_odom_outside_volume", 0))), (1, 1))
+        self.assertEqual(int(diag.get("uav_odom_out_of_order", 0)) + int(diag.get("uav_odom_resync", 0)), 0)
         self.assertEqual(int(diag["uav_odom_accepted"]), int(diag["uav_predictions"]))
         self.assertEqual(diag["predictor"], "rollout" if self.compensation else "none")
 
         late = uav[len(uav) // 2:]  # after tau_hat has settled
         sent = self.source.sent
         for m in late:
+            self.assertTrue(m.clock_synced)
+            self.assertLess(abs(m.clock_offset - CLOCK_OFFSET), 0.005)
             p_meas, v = sent[m.measurement_stamp.to_sec()]
             age = m.header.stamp.to_sec() - m.measurement_received.to_sec()
             p = (m.position.x, m.position.y, m.position.z)
@@ -242,7 +276,7 @@ class EstimatorTest(unittest.TestCase):
             tau = o.tau
             self.assertEqual(o.predictor, "ballistic" if self.compensation else "none")
             # the obstacle's ground truth at measurement_stamp + tau (free fall, thrown every 0.5 s)
-            t = o.measurement_stamp.to_sec() + 0.02 - self.source.t0
+            t = o.measurement_stamp.to_sec() - CLOCK_OFFSET + 0.02 - self.source.t0
             tf = t % 0.5
             if tf + tau >= 0.5:
                 continue  # the re-throw falls inside the prediction

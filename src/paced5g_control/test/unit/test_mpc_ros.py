@@ -13,6 +13,7 @@ from paced5g_control.mpc_core import MpcCore, ReferenceInput, StateInput  # noqa
 from paced5g_control.params import ModelParams, MpcConfig, NmpcConfig  # noqa: E402
 from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
+from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_OPTIMAL  # noqa: E402
 
 NMPC = NmpcConfig(horizon=10)
 MODEL = ModelParams()
@@ -64,9 +65,14 @@ def test_request_and_response_survive_the_wire():
     assert got.predicted_positions.shape == (NMPC.horizon + 1, 3)
     assert (got.solver, got.status, got.iterations) == (res.solver, res.status, res.iterations)
     assert got.solve_time == res.solve_time and got.min_obstacle_distance == res.min_obstacle_distance
-    u, mode, seq = core.finish(got)
-    d = _wire(mpc_ros.diagnostics_msg(got, 100.02, seq, mode, info["tau"], info["reference_offset"], core.predicted))
+    u, mode, seq, health = core.finish(got)
+    d = _wire(mpc_ros.diagnostics_msg(got, 100.02, seq, mode, info["tau"], info["reference_offset"], core.predicted,
+                                      health, core.plan_age))
     assert d.success and d.mode == mode and d.seq == seq == req.seq
+    assert d.health == health == HEALTH_OPTIMAL and d.plan_age == 0.0
+    c = _wire(mpc_ros.command_msg(u, mode, seq, 100.02, NMPC.Ts, health))
+    assert (c.seq, c.mode, c.health) == (seq, mode, health) and c.onboard_stamp.to_sec() == 0.0
+    np.testing.assert_allclose([c.thrust, c.roll, c.pitch], u)
     assert len(d.predicted_positions) == 3 * (NMPC.horizon + 1)
     assert d.header.stamp.to_sec() == pytest.approx(100.02, abs=1e-6)
 
@@ -102,6 +108,22 @@ def test_malformed_request_arrays_are_rejected_by_the_optimizer():
 
 
 def test_diagnostics_without_an_answer():
-    d = mpc_ros.diagnostics_msg(None, 5.0, 3, 1, tau=0.1, reference_offset=0.02)
+    d = mpc_ros.diagnostics_msg(None, 5.0, 3, 1, tau=0.1, reference_offset=0.02, health=HEALTH_BLIND, plan_age=0.7)
     assert d.seq == 3 and d.mode == 1 and d.tau == 0.1 and math.isinf(d.min_obstacle_distance)
     assert not d.success and len(d.predicted_positions) == 0
+    d = _wire(d)
+    assert d.health == HEALTH_BLIND and d.plan_age == 0.7
+
+
+def test_a_predicted_state_brings_its_clock_offset():
+    from paced5g_msgs.msg import PredictedState
+
+    m = PredictedState()
+    m.header.stamp = mpc_ros._time(10.0)
+    m.measurement_stamp, m.measurement_received = mpc_ros._time(9.78), mpc_ros._time(10.0)
+    m.active, m.predictor, m.tau = True, "rollout", 0.1
+    st = mpc_ros.state_from_msg(_wire(m))
+    assert st.clock_offset == 0.0 and st.clock_synced is False
+    m.clock_offset, m.clock_synced = -0.2, True
+    st = mpc_ros.state_from_msg(_wire(m))
+    assert st.clock_offset == -0.2 and st.clock_synced is True and st.made_at == 10.0

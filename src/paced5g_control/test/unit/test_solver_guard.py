@@ -67,7 +67,7 @@ class Pod:
         self.core.on_state(StateInput(x, 0.05, self.t - 0.02, self.t, self.t, True, predictor))
         req, _ = self.core.prepare(self.t)
         res = self.opt.solve(req)
-        return res, self.core.finish(res)
+        return res, self.core.finish(res)[:3]     # (u, mode, seq; health is test_mpc_core's)
 
 
 @pytest.mark.parametrize("how", ["raise", "fail", "nan", "inf_state", "out_of_bounds"])

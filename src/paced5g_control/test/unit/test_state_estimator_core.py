@@ -193,3 +193,178 @@ def test_core_takes_the_typed_set_as_shipped():
     core = StateEstimatorCore(P, cfg)
     assert core.cfg is cfg and core.predictor.name == cfg.predictor and core.delay.method == cfg.delay.method
     assert StateEstimatorCore(P).cfg == EstimatorConfig()
+
+
+# --- time sanity, flight volume, clock offset ------------------------------------------------------
+
+HOVER = np.array([0.0, 1.0, 0.8, 0, 0, 0, 0, 0.0])
+
+
+def _stream(core, t0, t1, d_up=0.03, offset=0.0, bogus=None, kind="uav", period=0.01):
+    """Odometry measured every ``period`` in [t0, t1) (edge time), stamped on a clock ``offset``
+    ahead, arriving d_up later; ``bogus``: {index: stamp shift}. Returns the accepted flags."""
+    feed = core.on_uav_odometry if kind == "uav" else core.on_obstacle_odometry
+    out = []
+    for i in range(int(round((t1 - t0) / period))):
+        t = t0 + i * period
+        shift = (bogus or {}).get(i, 0.0)
+        out.append(feed(_sample(t + offset + shift, HOVER), t + d_up))
+    return out
+
+
+def _loopbacks(core, t0, t1, offset=0.0, d_down=0.035, d_up=0.03, seq0=1):
+    """Commands every TS in [t0, t1), each looped back with the drone's clock (edge + offset)."""
+    u = P.hover_input()
+    seq = seq0
+    for k in range(int(round((t1 - t0) / TS))):
+        t = t0 + k * TS
+        core.on_command(seq, t, u, TS)
+        core.on_loopback(seq, t, u, TS, t + d_down + d_up, onboard_stamp=t + d_down + offset)
+        seq += 1
+    return seq
+
+
+@pytest.mark.parametrize("kind", ["uav", "obstacle"])
+def test_a_stamp_100_s_in_the_future_is_refused_and_locks_nothing_out(kind):
+    core = StateEstimatorCore(P)
+    ok = _stream(core, 0.0, 3.0, bogus={50: 100.0}, kind=kind)
+    c = core.counters
+    assert ok[50] is False and all(ok[:50]) and all(ok[51:])
+    assert (c[kind + "_odom_future"], c[kind + "_odom_out_of_order"], c[kind + "_odom_resync"]) == (1, 0, 0)
+
+
+def test_a_bogus_first_stamp_is_resynchronised_after_resync_after():
+    core = StateEstimatorCore(P)
+    ok = _stream(core, 0.0, 2.0, bogus={0: 100.0})
+    c = core.counters
+    # refused as out of order (older than the bogus baseline) for 0.2 s, then the newest is taken
+    refused = ok.index(True, 1) - 1               # 0.2 s at 100 Hz: 20 (21 with the float rounding)
+    assert c["uav_odom_resync"] == 1 and refused == c["uav_odom_out_of_order"] and 20 <= refused <= 21
+    assert all(ok[refused + 1:])
+    assert c["uav_observer_reset"] == 1           # the baseline moved back in time: d re-learnt
+    assert core.observer.stamp == pytest.approx(1.99)      # and it goes on learning from the new baseline
+    w = core.pop_warnings()
+    assert len(w) == 1 and w[0][0] == "uav_resync" and "uav odometry refused (out_of_order)" in w[0][1]
+    assert core.pop_warnings() == []
+
+
+def test_resync_needs_the_refused_samples_to_keep_coming():
+    core = StateEstimatorCore(P)
+    assert core.on_uav_odometry(_sample(1.0, HOVER), 1.03)
+    # two future stamps 1 s apart are two episodes, not 1 s of refusals
+    assert not core.on_uav_odometry(_sample(5.0, HOVER), 1.04)
+    assert not core.on_uav_odometry(_sample(6.0, HOVER), 2.04)
+    assert core.counters["uav_odom_future"] == 2 and core.counters["uav_odom_resync"] == 0
+
+
+def test_a_delay_drop_on_a_reordering_link_is_not_refused():
+    # the uplink delay drops 320 -> 60 ms; the tunnel (latest only) drops the older ones in flight,
+    # so the edge sees a stamp 260 ms ahead of the last one with almost no arrival gap
+    core = StateEstimatorCore(P)
+    assert all(_stream(core, 0.0, 2.0, d_up=0.06))
+    assert all(_stream(core, 2.0, 5.0, d_up=0.32))
+    assert all(_stream(core, 5.0, 6.0, d_up=0.06))
+    assert core.counters["uav_odom_future"] == 0
+
+
+def test_the_clock_offset_is_learnt_published_and_rejects_future_odometry():
+    core = StateEstimatorCore(P)
+    assert not core.predict_uav(0.0).clock_synced
+    seq = _loopbacks(core, 0.0, 1.0, offset=-0.2)        # the drone's clock 0.2 s behind
+    assert core.clock_synced and core.clock_offset == pytest.approx(-0.2 + 0.0025, abs=0.003)
+    assert core.clock_offset_error == pytest.approx(0.0325, abs=0.001)
+    # a first odometry measured "after" its arrival on the offset's reckoning: refused
+    assert not core.on_uav_odometry(_sample(1.0 - 0.2 + 0.1, HOVER), 1.0)
+    assert core.counters["uav_odom_future"] == 1
+    assert all(_stream(core, 1.0, 2.0, offset=-0.2))
+    pred, ob = core.predict_uav(2.0), core.predict_obstacle(2.0)
+    for p in (pred, ob):
+        assert p.clock_synced and (p.clock_offset, p.clock_offset_error) == (core.clock_offset,
+                                                                              core.clock_offset_error)
+    # only loop-backs that matched a command from cmd_stamped feed it
+    n = core.clock.samples
+    core.on_loopback(seq + 5, 2.0, P.hover_input(), TS, 2.07, onboard_stamp=50.0)    # unknown seq
+    core.on_command(seq + 6, 2.1, P.hover_input(), TS)
+    core.on_loopback(seq + 6, 2.05, P.hover_input(), TS, 2.17, onboard_stamp=50.0)   # mismatch
+    core.on_loopback(seq - 1, 0.0 + (seq - 2) * TS, P.hover_input(), TS, 2.2, onboard_stamp=50.0)  # duplicate
+    assert core.clock.samples == n
+    assert core.status()["clock_samples"] == n and core.status()["clock_synced"] is True
+
+
+def test_a_step_of_the_drone_clock_resyncs_odometry_and_clock_within_a_fraction_of_a_second():
+    core = StateEstimatorCore(P)
+    seq = _loopbacks(core, 0.0, 2.0, offset=0.0)
+    assert all(_stream(core, 0.0, 2.0))
+    # at t = 2 s the drone's clock steps 0.3 s forward: odometry and loop-back stamps alike
+    ok = []
+    for k in range(30):                                    # 1 s of both, interleaved
+        t = 2.0 + k * TS
+        seq = _loopbacks(core, t, t + TS, offset=0.3, seq0=seq)
+        ok += _stream(core, t, t + TS, offset=0.3)
+    c = core.counters
+    assert c["uav_odom_resync"] == 1 and ok.count(False) == c["uav_odom_future"] <= 22
+    assert all(ok[ok.index(True):])
+    assert core.clock.restarts == 1 and core.clock_offset == pytest.approx(0.3025, abs=0.003)
+    assert ("clock_offset" in dict(core.pop_warnings())) and core.clock.changes == 1
+
+
+def test_odometry_outside_the_volume_or_too_fast_is_refused_like_nan():
+    core = StateEstimatorCore(P)
+    far = HOVER.copy()
+    far[0] = 1e6
+    fast = HOVER.copy()
+    fast[3:6] = [15.0, 15.0, 0.0]                           # 21 m/s
+    assert not core.on_uav_odometry(_sample(1.0, far), 1.03)
+    assert not core.on_uav_odometry(_sample(1.01, fast), 1.04)
+    low = HOVER.copy()
+    low[2] = -1.5
+    assert not core.on_obstacle_odometry(_sample(1.0, low), 1.03)
+    assert core.on_obstacle_odometry(_sample(1.01, far, active=False), 1.04)   # absent: position unused
+    assert core.on_uav_odometry(_sample(1.02, HOVER), 1.05)
+    c = core.counters
+    assert (c["uav_odom_outside_volume"], c["uav_odom_too_fast"], c["obstacle_odom_outside_volume"]) == (1, 1, 1)
+    assert c["uav_odom_accepted"] == 1 and not core.predict_obstacle(1.05).active
+
+
+def test_a_prediction_leaving_the_volume_is_inactive():
+    core = StateEstimatorCore(P, {"delay": {"prior": 0.2}, "disturbance": {"enabled": False}})
+    edge = HOVER.copy()
+    edge[2], edge[5] = 9.9, 3.0                             # climbing at 3 m/s, 10 cm below the top
+    assert core.on_uav_odometry(_sample(1.0, edge), 1.0)
+    pred = core.predict_uav(1.0)
+    assert not pred.active and core.counters["uav_prediction_outside_volume"] == 1
+    np.testing.assert_array_equal(pred.x, edge)             # the measurement, never the absurd state
+    ob = OdometrySample(1.0, np.array([9.95, 0.0, 1.0]), np.array([1.0, 0, 0]), 0, 0, 0, True)
+    core.on_obstacle_odometry(ob, 1.0)
+    assert not core.predict_obstacle(1.0).active and core.counters["obstacle_prediction_outside_volume"] == 1
+
+
+def test_prediction_fields_are_appended_with_defaults():
+    from paced5g_control.estimation_core import Prediction
+
+    p = Prediction(True, np.zeros(8), 0.1, 1.0, 1.1, "rollout", 3)
+    assert (p.disturbance_state, p.clock_offset, p.clock_offset_error, p.clock_synced) == ("off", 0.0, 0.0, False)
+    assert Prediction._fields[-3:] == ("clock_offset", "clock_offset_error", "clock_synced")
+
+
+def test_a_blind_command_is_not_recorded_so_the_rollout_keeps_the_last_flown_one():
+    """The onboard arbiter does not fly BLIND commands: the firmware holds the last setpoint until
+    the failsafe takes over, and that is what the rollout must assume."""
+    from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_DEGRADED
+
+    tilt = np.array([P.mass * P.gravity, 0.0, 0.3])     # pitched: accelerates along +x
+    level = P.hover_input()
+
+    def predicted_vx(blind):
+        core = StateEstimatorCore(P, {"delay": {"prior": 0.1}, "disturbance": {"enabled": False}})
+        core.on_command(1, 0.0, tilt, TS)
+        core.on_loopback(1, 0.0, tilt, TS, 0.05)
+        core.on_uav_odometry(_sample(0.06, np.zeros(8)), arrival=0.07)
+        status = core.on_command(2, TS, level, TS, health=HEALTH_BLIND if blind else HEALTH_DEGRADED)
+        return status, core.predict_uav(0.07).x[3], core.counters["cmd_stamped_blind"]
+
+    status, vx_blind, n_blind = predicted_vx(True)
+    status_flown, vx_flown, n_flown = predicted_vx(False)
+    assert status == "blind" and n_blind == 1 and status_flown != "blind" and n_flown == 0
+    # pitched for the whole horizon when the level command was blind, only for its first Ts otherwise
+    assert vx_blind > 1.5 * vx_flown > 0.0

@@ -4,7 +4,15 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from paced5g_control.odometry import odometry_from_msg, stamp_to_sec, state_vector
+from paced5g_control.odometry import (
+    StampGate,
+    inside_volume,
+    limit_problem,
+    odometry_from_msg,
+    stamp_to_sec,
+    state_vector,
+)
+from paced5g_control.params import OdometryLimits
 from paced5g_msgs.rotations import euler_zyx_to_quaternion, quaternion_to_euler_zyx
 
 
@@ -56,3 +64,42 @@ def test_inactive_obstacle_flag():
 
 def test_stamp_to_sec():
     assert stamp_to_sec(3) == 3.0 and stamp_to_sec(NS(to_sec=lambda: 1.25)) == 1.25
+
+
+def test_limits_refuse_what_no_flight_produces():
+    lim = OdometryLimits()
+    s, _ = odometry_from_msg(fake_odometry(p=(9.9, -9.9, -0.9), v=(11.0, 11.0, 11.0)))   # 19.05 m/s
+    assert limit_problem(s, lim) is None
+    for p in ((1e6, 0, 1), (0, -10.01, 1), (0, 0, -1.01), (0, 0, 10.5)):
+        assert limit_problem(odometry_from_msg(fake_odometry(p=p))[0], lim) == "outside_volume", p
+    assert limit_problem(odometry_from_msg(fake_odometry(v=(0, 20.01, 0)))[0], lim) == "too_fast"
+    tight = OdometryLimits(volume_min=(0.0, 0.0, 0.0), volume_max=(1.0, 1.0, 1.0), max_speed=1.0)
+    assert limit_problem(odometry_from_msg(fake_odometry(p=(0.5, 0.5, 1.5)))[0], tight) == "outside_volume"
+    assert inside_volume((0.5, 0.5, 0.5), tight) and not inside_volume((0.5, math.nan, 0.5), tight)
+    with pytest.raises(ValueError):
+        OdometryLimits.from_dict({"volume_min": [0, 0, 0], "volume_max": [1, 1, 0]})
+
+
+def test_stamp_gate_rules():
+    lim = OdometryLimits()
+    g = StampGate(lim)
+    assert g.check(10.0, 10.03) == (None, False)             # no baseline: anything finite
+    assert g.check(10.0, 10.04) == ("out_of_order", False)   # repeated
+    assert g.check(9.99, 10.05) == ("out_of_order", False)
+    # a jump ahead: 0.5 s of stamp in 0.03 s of arrival (lag 0.03 -> -0.44)
+    assert g.check(10.5, 10.06) == ("future", False)
+    assert g.check(10.05, 10.06) == (None, False)             # ... but within tolerance is fine
+    # with a clock offset (onboard = edge + offset): measured after it arrived
+    assert g.check(10.2, 10.10, offset=0.0) == ("future", False)
+    assert g.check(10.2 + 0.3, 10.10 + 0.3 + 0.2, offset=0.3) == (None, False)  # arrived later: fine
+
+
+def test_stamp_gate_resyncs_after_resync_after_of_refusals():
+    g = StampGate(OdometryLimits(resync_after=0.2))
+    assert g.check(100.0, 0.0) == (None, False)              # a bogus baseline
+    results = [g.check(0.01 * k, 0.01 * k + 0.03) for k in range(1, 30)]
+    first_ok = [r for r in results if r[1]]
+    assert len(first_ok) == 1 and first_ok[0][0] == "out_of_order"
+    k = results.index(first_ok[0])
+    assert all(r == ("out_of_order", False) for r in results[:k]) and all(r == (None, False) for r in results[k + 1:])
+    assert g.last_stamp == pytest.approx(0.29)

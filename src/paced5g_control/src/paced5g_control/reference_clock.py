@@ -1,0 +1,245 @@
+"""The reference in wall time: the shape pauses while the drone does not fly our commands and
+is rejoined at bounded speed (ROS-free).
+
+Only commands the drone actually flies are looped back (``cmd_old``), so no loop-back for
+``pause_after`` [s] means the onboard failsafe or a link loss has the drone. Then the shape's
+own clock (tau [s]) freezes at the last loop-back: the reference rests at the point it had then.
+The first loop-back after that starts a rejoin: a straight line from the drone's position
+(latest sane odometry, at most ``odometry_max_age`` old; else the frozen point) to the shape's
+frozen point, with a raised-cosine speed profile (at most ``rejoin_speed`` [m/s] and
+``rejoin_accel`` [m/s^2]; velocity and acceleration continuous), then the shape resumes with its
+time rate r rising smoothly (3u^2 - 2u^3) from 0 to 1 over ``ramp_time``: p = S(tau),
+v = S'(tau) r, a = S''(tau) r^2 + S'(tau) dr/dt. So the reference never moves faster than
+max(rejoin_speed, the shape's speed) and is continuous at the end of a rejoin and of a ramp; it
+steps only at the two events, back to the frozen point at a pause (the drone is not flying our
+commands then) and to the drone's position at a rejoin. A pause during a rejoin or a ramp
+freezes the same way, where the reference was at the last loop-back.
+
+Start: as before, the shape starts at ``start(t)`` (the node's first ``start_on`` message) with
+its take-off ``hold``, if the drone is unknown or within ``start_radius`` of the first point
+horizontally and not above it (on the floor below it, or there). Otherwise the drone is flying
+elsewhere (a restarted generator): the start is a rejoin to the shape's first point that skips
+the hold. Until it knows where the drone is (an odometry, or ``odometry_max_age`` after
+construction) the clock is not ``ready`` and the node publishes nothing, so a restarted
+generator never sends the far first point; before the start the reference rests at the first
+point, or where the drone was when it was first seen away from it.
+
+``pause: false`` is the old generator exactly: no pause, no rejoin, ready at once.
+
+Times are seconds on one monotonic clock (the node: edge time since the node started).
+"""
+import math
+
+import numpy as np
+
+from paced5g_control.params import TrajectoryConfig, typed
+from paced5g_control.trajectory import make_shape
+
+IDLE, RUN, REJOIN, PAUSED = "idle", "run", "rejoin", "paused"
+COUNTERS = ("loopbacks", "odometry", "odometry_non_finite", "odometry_outside_volume", "loopback_non_finite",
+            "pauses", "rejoins", "start_rejoins")
+
+
+class RejoinProfile:
+    """Straight line p0 -> p1 at rest at both ends; speed (1 - cos) up, cruise, (1 - cos) down.
+
+    The peak speed is ``v_max`` unless the line is too short to reach it with ``a_max``; the
+    acceleration is continuous and never exceeds ``a_max``.
+    """
+
+    def __init__(self, p0, p1, v_max, a_max):
+        self.p0, self.p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+        d = self.p1 - self.p0
+        self.length = float(np.linalg.norm(d))
+        self.u = d / self.length if self.length > 1e-9 else np.zeros(3)
+        self.v_peak = min(float(v_max), math.sqrt(2.0 * a_max * self.length / math.pi))
+        self.t_acc = math.pi * self.v_peak / (2.0 * a_max)          # each of the two (1 - cos) phases
+        self.t_cruise = max(self.length - self.v_peak * self.t_acc, 0.0) / self.v_peak if self.v_peak > 0 else 0.0
+        self.duration = 2.0 * self.t_acc + self.t_cruise if self.length > 1e-9 else 0.0
+
+    def _phase(self, t):
+        """(distance, speed, acceleration) along the line at ``t`` in [0, t_acc]."""
+        vp, ta = self.v_peak, self.t_acc
+        w = math.pi / ta
+        return 0.5 * vp * (t - math.sin(w * t) / w), 0.5 * vp * (1.0 - math.cos(w * t)), 0.5 * vp * w * math.sin(w * t)
+
+    def __call__(self, t):
+        """(p, v, a) at ``t`` [s] since the rejoin started (held at the ends)."""
+        if t >= self.duration:
+            return self.p1.copy(), np.zeros(3), np.zeros(3)
+        t = max(t, 0.0)
+        if t < self.t_acc:
+            s, v, a = self._phase(t)
+        elif t < self.t_acc + self.t_cruise:
+            s, v, a = 0.5 * self.v_peak * self.t_acc + self.v_peak * (t - self.t_acc), self.v_peak, 0.0
+        else:
+            s, v, a = self._phase(self.duration - t)
+            s, a = self.length - s, -a
+        return self.p0 + s * self.u, v * self.u, a * self.u
+
+
+def rate_ramp(e, ramp):
+    """Shape time elapsed, rate r and dr/dt, ``e`` [s] after a resume whose rate rises from 0 to
+    1 over ``ramp`` [s] (smoothstep: r and dr/dt continuous, dr/dt = 0 at both ends)."""
+    e = max(e, 0.0)
+    if ramp <= 0.0 or e >= ramp:
+        return (e - 0.5 * ramp if ramp > 0.0 else e), 1.0, 0.0
+    u = e / ramp
+    return ramp * (u ** 3 - 0.5 * u ** 4), u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / ramp
+
+
+class ReferenceClock:
+    """Wall time -> reference (p, v, a) of a shape, paused and rejoined as the module says.
+
+    Feed it ``start(t)``, ``on_loopback(t)``, ``on_odometry(t, p)``; call ``tick(t)`` before each
+    ``sample_horizon(t, dt, n)`` (the composite sampled forward assuming no further event).
+    ``start``, ``on_loopback`` and ``tick`` return a short text when the phase changed (for the log).
+    """
+
+    def __init__(self, cfg=None, shape=None, t=0.0):
+        self.cfg = typed(TrajectoryConfig, cfg)
+        self.shape = shape if shape is not None else make_shape(self.cfg)
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self.phase = IDLE
+        self._created = float(t)
+        self._odom = None                 # (arrival t, position) of the latest sane odometry
+        self._last_loopback = None
+        self._idle_point = None           # latched when first ready (None: the shape's first point)
+        self._start_pending = None
+        self._run = None                  # RUN: (t_r, tau_r, ramp); after a rejoin too
+        self._rejoin = None               # REJOIN: (t_j, RejoinProfile, tau target)
+        self._frozen = None               # PAUSED: (position, tau)
+        self.first_point = self.shape(0.0)[0]
+        self._volume = (np.asarray(self.cfg.volume_min, dtype=float), np.asarray(self.cfg.volume_max, dtype=float))
+
+    # -- inputs -------------------------------------------------------------------------------
+    def on_odometry(self, t, position):
+        """An odometry position [m, world] that arrived at ``t``; non-finite or outside the
+        volume is dropped (counted)."""
+        p = np.asarray(position, dtype=float).reshape(3)
+        if not (math.isfinite(t) and np.all(np.isfinite(p))):
+            self.counters["odometry_non_finite"] += 1
+            return
+        if np.any(p < self._volume[0]) or np.any(p > self._volume[1]):
+            self.counters["odometry_outside_volume"] += 1
+            return
+        self.counters["odometry"] += 1
+        self._odom = (float(t), p)
+
+    def on_loopback(self, t):
+        """A cmd_old arrived at ``t``: the drone flew one of our commands. Ends a pause."""
+        if not math.isfinite(t):
+            self.counters["loopback_non_finite"] += 1
+            return None
+        self.counters["loopbacks"] += 1
+        self._last_loopback = t if self._last_loopback is None else max(self._last_loopback, t)
+        if self.phase != PAUSED or not self.cfg.pause:
+            return None
+        p, tau = self._frozen
+        drone = self.drone_position(t)
+        self._start_rejoin(t, drone if drone is not None else p, tau)
+        self.counters["rejoins"] += 1
+        return "loop-backs are back: rejoining the shape from %s over %.2f m" % (
+            "the drone" if drone is not None else "the frozen point", self._rejoin[1].length)
+
+    def start(self, t):
+        """The shape's clock may start (the first ``start_on`` message, or the node's start)."""
+        if self.phase != IDLE or self._start_pending is not None:
+            return None
+        self._start_pending = float(t)
+        return self._try_start(t)
+
+    def tick(self, t):
+        """Advance to ``t``: a pending start, a pause once no loop-back came for pause_after."""
+        msg = None
+        if self.phase == IDLE:
+            if self.ready(t) and self._idle_point is None:
+                self._idle_point = self._latched_idle_point(t)
+            msg = self._try_start(t)
+        if not self.cfg.pause or self.phase not in (RUN, REJOIN):
+            return msg
+        if self.phase == REJOIN:
+            t_j, line, tau = self._rejoin
+            if self._last_loopback >= t_j + line.duration:   # a later freeze is on the shape
+                self.phase, self._run, self._rejoin = RUN, (t_j + line.duration, tau, self.cfg.ramp_time), None
+                msg = "rejoined the shape at tau = %.2f s: its rate ramps up over %.1f s" % (tau, self.cfg.ramp_time)
+        if t - self._last_loopback <= self.cfg.pause_after:
+            return msg
+        t_f = self._last_loopback
+        p, _, _, tau = self._at(t_f, 0.0)
+        self._frozen = (p, tau)
+        self.phase, self._run, self._rejoin = PAUSED, None, None
+        self.counters["pauses"] += 1
+        return "no loop-back for %.2f s: the shape pauses at tau = %.2f s" % (t - t_f, tau)
+
+    # -- outputs ------------------------------------------------------------------------------
+    def ready(self, t):
+        """Whether to publish: the drone's position is known, or odometry_max_age has passed."""
+        return (not self.cfg.pause) or self._odom is not None or t - self._created >= self.cfg.odometry_max_age
+
+    def drone_position(self, t):
+        """The latest sane odometry position if it arrived within odometry_max_age, else None."""
+        if self._odom is None or t - self._odom[0] > self.cfg.odometry_max_age:
+            return None
+        return self._odom[1].copy()
+
+    def reference(self, t):
+        """(p, v, a) at ``t`` assuming no further event."""
+        return self._at(t, 0.0)[:3]
+
+    def sample_horizon(self, t0, dt, n):
+        """``n + 1`` points at t0, t0 + dt, ... as three (n+1, 3) arrays (trajectory.sample_horizon)."""
+        pts = [self._at(t0, i * dt) for i in range(n + 1)]
+        return tuple(np.array([pt[k] for pt in pts]) for k in range(3))
+
+    # -- internals ----------------------------------------------------------------------------
+    def _at(self, t, h):
+        """(p, v, a, tau) at t + h; tau is the shape time there (a rejoin's: its target's)."""
+        if self.phase == IDLE:
+            p = self.first_point if self._idle_point is None else self._idle_point
+            return p.copy(), np.zeros(3), np.zeros(3), 0.0
+        if self.phase == PAUSED:
+            return self._frozen[0].copy(), np.zeros(3), np.zeros(3), self._frozen[1]
+        if self.phase == REJOIN:
+            t_j, line, tau = self._rejoin
+            e = (t - t_j) + h
+            if e < line.duration:
+                p, v, a = line(e)
+                return p, v, a, tau
+            t_r, tau_r, ramp = t_j + line.duration, tau, self.cfg.ramp_time
+        else:
+            t_r, tau_r, ramp = self._run
+        d_tau, r, r_dot = rate_ramp((t - t_r) + h, ramp)
+        tau = tau_r + d_tau
+        p, v, a = self.shape(tau)
+        if ramp > 0.0 and r < 1.0:
+            v, a = v * r, a * (r * r) + v * r_dot
+        return p, v, a, tau
+
+    def _near_first_point(self, p):
+        d = p - self.first_point
+        return math.hypot(d[0], d[1]) <= self.cfg.start_radius and d[2] <= self.cfg.start_radius
+
+    def _latched_idle_point(self, t):
+        drone = self.drone_position(t) if self.cfg.pause else None
+        return drone if drone is not None and not self._near_first_point(drone) else self.first_point
+
+    def _try_start(self, t):
+        """Start at ``t`` if a start is pending and the clock is ready (a start that came before
+        the drone's position was known takes effect at the first tick that knows it)."""
+        if self._start_pending is None or not self.ready(t):
+            return None
+        self._start_pending = None
+        self._last_loopback = t if self._last_loopback is None else max(self._last_loopback, t)
+        drone = self.drone_position(t) if self.cfg.pause else None
+        if drone is None or self._near_first_point(drone):
+            self.phase, self._run = RUN, (t, 0.0, 0.0)
+            return "the shape's clock starts (hold %.1f s)" % self.cfg.hold
+        self._start_rejoin(t, drone, self.cfg.hold)
+        self.counters["start_rejoins"] += 1
+        return ("the drone is flying %.2f m from the first point: rejoining it at bounded speed, then the shape "
+                "(no take-off hold)" % self._rejoin[1].length)
+
+    def _start_rejoin(self, t, p0, tau):
+        line = RejoinProfile(p0, self.shape(tau)[0], self.cfg.rejoin_speed, self.cfg.rejoin_accel)
+        self.phase, self._rejoin, self._run = REJOIN, (float(t), line, tau), None
