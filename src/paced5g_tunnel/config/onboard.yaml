@@ -21,11 +21,20 @@ udp_tunnel:
   loopback_topic: cmd_old
   cmd_vel_topic: cmd_vel
   unlock_rate: 10.0           # [Hz] zero-thrust cmd_vel until the first command (0: off)
+  clock_offset: 0.0           # [s] tests only: emulates a drone PC whose clock is this many seconds off
+  freshness:                  # stale and out-of-order commands are refused (README "Command freshness")
+    enabled: true
+    window: 10.0              # [s] a_min = min over this long of (onboard clock at receipt - stamp)
+    max_age: 0.3              # [s] a - a_min above this: stale
+    resync_after: 1.0         # [s] of steady refusals: restart the reference (a clock step)
   failsafe:
     enabled: true
     odometry_topic: uav/odometry
-    timeout: 0.25             # [s] without a command (firmware: levels at 0.5 s, cuts at 2 s)
+    timeout: 0.25             # [s] without a flown command (firmware: levels at 0.5 s, cuts at 2 s)
     rate: 50.0                # [Hz]
+    brake_gain: 3.0           # [1/s] brake first: a = -brake_gain v (horizontal, tilt <= max_tilt) ...
+    brake_speed: 0.05         # [m/s] ... until slower than this ...
+    brake_time: 1.5           # [s] ... or for this long; the hold point is where it ended
     hold_time: 2.0            # [s] hover at the hold point, then descend
     descent_rate: 0.3         # [m/s]
     floor: 0.0                # [m]

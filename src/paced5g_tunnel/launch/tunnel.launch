@@ -11,10 +11,21 @@
   <arg name="insecure" default="false"/>
   <arg name="output" default="log"/>
   <arg name="required" default="false"/>  <!-- true: the launch ends when the endpoint dies -->
+  <!-- a dead endpoint is started again respawn_delay [s] later, unless required (roslaunch
+       allows only one of the two) -->
+  <arg name="respawn" default="$(eval not required)"/>
+  <arg name="respawn_delay" default="0.5"/>
+  <!-- Leave (and be respawned) when this graph's master restarts (paced5g_msgs.master_watch).
+       Off by default onboard: there the endpoint is the arbiter and the link-loss failsafe and
+       is required, so leaving would end the onboard graph instead of saving it. -->
+  <arg name="master_watch" default="$(eval role != 'onboard')"/>
 
   <!-- config files are keyed by node name, so they load at the launch root -->
   <rosparam command="load" file="$(arg config)"/>
-  <node pkg="paced5g_tunnel" type="udp_tunnel" name="udp_tunnel" output="$(arg output)" required="$(arg required)">
+  <!-- set only when off, so an edge launch puts exactly the pods' parameters on the master -->
+  <param unless="$(arg master_watch)" name="master_watch/enabled" value="false"/>
+  <node pkg="paced5g_tunnel" type="udp_tunnel" name="udp_tunnel" output="$(arg output)" required="$(arg required)"
+        respawn="$(arg respawn)" respawn_delay="$(arg respawn_delay)">
     <param name="role" value="$(arg role)"/>
     <param name="insecure" value="$(arg insecure)"/>
     <param name="key_file" value="$(arg key_file)" if="$(eval key_file != '')"/>

@@ -70,7 +70,9 @@ class TunnelConfig(Params):
     loopback_topic: str = "cmd_old"
     cmd_vel_topic: str = "cmd_vel"
     unlock_rate: float = 10.0                  # [Hz] zero-thrust cmd_vel until the first command (0: off)
-    failsafe: dict = field(default_factory=dict)
+    failsafe: dict = field(default_factory=dict)   # paced5g_tunnel.failsafe.FailsafeParams
+    freshness: dict = field(default_factory=dict)  # paced5g_tunnel.freshness.FreshnessParams
+    clock_offset: float = 0.0                  # [s] tests only: emulates a drone PC whose clock is this far off
 
     @property
     def fragment_size(self):

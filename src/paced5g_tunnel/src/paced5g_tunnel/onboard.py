@@ -1,44 +1,75 @@
 """Who drives ``cmd_vel`` on the drone: the unlock, the edge or the failsafe (ROS-free).
 
-- ``unlock``: before the first edge command, zero-thrust cmd_vel at ``unlock_rate`` releases the
-  Crazyflie firmware's thrust lock (it arms only after a zero-thrust setpoint).
-- ``edge``: every valid edge command becomes one cmd_vel (crazyflie_cmd conversion). A command
-  with a non-finite field is refused (counted) and never reaches the motors.
-- ``failsafe``: no command for ``failsafe.timeout`` s: LinkLossFailsafe flies until commands
-  come back (only if ``failsafe.enabled``; otherwise nothing is published and the firmware's own
-  watchdog acts).
+- ``unlock``: before the first flown edge command, zero-thrust cmd_vel at ``unlock_rate``
+  releases the Crazyflie firmware's thrust lock (it arms only after a zero-thrust setpoint).
+- ``edge``: every edge command that passes becomes one cmd_vel (crazyflie_cmd conversion).
+  Refused, counted by reason in ``refusals``, never flown: a non-finite field (``non_finite``);
+  a stale or out-of-order command (``stale_age``, ``old_seq``: :mod:`paced5g_tunnel.freshness`); a
+  command the edge marked BLIND (``blind``: it has no fresh solved plan behind it) or with a
+  health value this code does not know (``unknown_health``). A refused command does not refresh
+  the failsafe timer and does not release the failsafe: to the drone it is silence.
+- ``failsafe``: no flown command for ``failsafe.timeout`` s: LinkLossFailsafe flies until a
+  command is flown again (only if ``failsafe.enabled``; otherwise ``idle``: nothing is
+  published and the firmware's own watchdog acts).
 
 Outputs are the cmd_vel field dicts of ``crazyflie_cmd.command_to_twist_fields``.
 """
+import collections
+
 from paced5g_msgs import crazyflie_cmd
+from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_NAMES, HEALTH_OPTIMAL
 from paced5g_tunnel.failsafe import FailsafeParams, LinkLossFailsafe
+from paced5g_tunnel.freshness import CommandFreshness
 
 UNLOCK = "unlock"
 EDGE = "edge"
 FAILSAFE = "failsafe"
 IDLE = "idle"   # edge silent and failsafe disabled: publish nothing
 
+NON_FINITE = "non_finite"
+BLIND = "blind"
+UNKNOWN_HEALTH = "unknown_health"
+
 ZERO_TWIST = {"linear_x": 0.0, "linear_y": 0.0, "linear_z": 0.0, "angular_z": 0.0}
 
 
 class CommandArbiter:
-    def __init__(self, unlock_rate=10.0, failsafe=None):
+    def __init__(self, unlock_rate=10.0, failsafe=None, freshness=None):
         self.unlock_rate = float(unlock_rate)
         self.fp = failsafe if isinstance(failsafe, FailsafeParams) else FailsafeParams.from_dict(failsafe)
         self.failsafe = LinkLossFailsafe(self.fp)
+        self.freshness = CommandFreshness(freshness)
         self.mode = UNLOCK
-        self.commands = 0
-        self.refused = 0
+        self.commands = 0                       # flown
+        self.refusals = collections.Counter()   # not flown, by reason
+        self.last_refusal = None                # reason of the last on_command (None: flown)
         self._t_cmd = None
         self._t_out = None
 
-    def on_command(self, thrust, roll, pitch, yaw_rate, now):
-        """An edge command arrived: its cmd_vel fields, or None if it must be dropped."""
-        try:
-            fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
-        except (ValueError, TypeError):
-            self.refused += 1
+    @property
+    def refused(self):
+        return sum(self.refusals.values())
+
+    @property
+    def state(self):
+        """"unlock" | "edge" | "failsafe:<phase>" | "idle" (what ``arbiter/mode`` publishes)."""
+        if self.mode == FAILSAFE:
+            return "%s:%s" % (FAILSAFE, self.failsafe.phase)
+        return self.mode
+
+    def on_command(self, thrust, roll, pitch, yaw_rate, now, health=HEALTH_OPTIMAL, seq=None, stamp=None,
+                   onboard_clock=None):
+        """An edge command arrived at ``now`` (monotonic [s]): its cmd_vel fields, or None if it is
+        refused (``last_refusal`` says why). ``stamp`` (edge clock) and ``onboard_clock`` (the
+        drone's clock at receipt) [s] and ``seq`` feed the freshness check (skipped without them)."""
+        self.last_refusal = reason = self._refusal(thrust, roll, pitch, yaw_rate, now, health, seq, stamp,
+                                                   onboard_clock)
+        if reason is not None:
+            self.refusals[reason] += 1
             return None
+        fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
+        if seq is not None and stamp is not None:
+            self.freshness.flown(seq, stamp)
         self.commands += 1
         self._t_cmd = now
         self.failsafe.observe_command(thrust, roll, pitch, now)
@@ -46,6 +77,21 @@ class CommandArbiter:
             self.failsafe.release()
         self.mode = EDGE
         return fields
+
+    def _refusal(self, thrust, roll, pitch, yaw_rate, now, health, seq, stamp, onboard_clock):
+        try:
+            crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
+        except (ValueError, TypeError):
+            return NON_FINITE
+        if seq is not None and stamp is not None and onboard_clock is not None:
+            verdict = self.freshness.check(now, onboard_clock, stamp, seq)
+            if verdict is not None:
+                return verdict
+        if health not in HEALTH_NAMES:
+            return UNKNOWN_HEALTH
+        if health == HEALTH_BLIND:
+            return BLIND
+        return None
 
     def on_odometry(self, now, position, velocity):
         self.failsafe.update_odometry(now, position, velocity)

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from paced5g_msgs import crazyflie_cmd as cf
-from paced5g_tunnel.failsafe import BLIND, CUT, HOLD, FailsafeParams, LinkLossFailsafe
+from paced5g_tunnel.failsafe import BLIND, BRAKE, CUT, DESCEND, HOLD, FailsafeParams, LinkLossFailsafe
 from paced5g_tunnel.onboard import EDGE, FAILSAFE, IDLE, UNLOCK, ZERO_TWIST, CommandArbiter
 
 HOVER = 0.027 * 9.81
@@ -49,7 +49,7 @@ def test_silence_engages_the_failsafe_and_a_command_hands_back():
     arb.on_command(HOVER, 0.0, 0.0, 0.0, 0.0)
     assert ticks(arb, 0.0, 0.24) == [] and arb.mode == EDGE
     out = ticks(arb, 0.26, 1.26, odom=(0.0, 0.0, 1.0))
-    assert arb.mode == FAILSAFE and arb.failsafe.phase == HOLD and 49 <= len(out) <= 51
+    assert arb.mode == FAILSAFE and arb.failsafe.phase == HOLD and 49 <= len(out) <= 51   # at rest: no brake
     assert arb.on_command(HOVER, 0.0, 0.0, 0.0, 1.3) is not None
     assert arb.mode == EDGE and arb.failsafe.phase is None and ticks(arb, 1.3, 1.5) == []
 
@@ -67,6 +67,8 @@ def test_params_are_validated():
         FailsafeParams.from_dict({"timeout": 0.0})
     with pytest.raises(ValueError):
         FailsafeParams.from_dict({"enabled": "yes"})
+    with pytest.raises(ValueError):
+        FailsafeParams.from_dict({"brake_gain": 0.0})
     assert FailsafeParams.from_dict({"timeout": "0.3"}).timeout == 0.3
 
 
@@ -114,3 +116,56 @@ def test_hover_estimate_follows_the_edge_commands():
     for k in range(90):                               # 3 s of a 10 % heavier drone, tilted 10 deg
         fs.observe_command(1.1 * HOVER / math.cos(0.17), 0.17, 0.0, k / 30.0)
     assert fs.hover == pytest.approx(1.1 * HOVER, rel=0.01)
+
+
+def test_brake_decelerates_along_minus_v_with_bounded_tilt_and_holds_altitude():
+    fs = LinkLossFailsafe(FailsafeParams(brake_gain=3.0))
+    fs.update_odometry(0.0, (0.0, 0.0, 1.0), (0.5, 0.0, 0.0))
+    fs.engage(0.0)
+    assert fs.phase == BRAKE and fs.hold_point is None
+    f, phi, theta, _ = fs.command(0.02)                  # a = -1.5 m/s^2 along x: pitch back, roll 0
+    assert theta == pytest.approx(math.atan2(-1.5, 9.81)) and phi == 0.0
+    assert f == pytest.approx(HOVER * math.hypot(1.5, 9.81) / 9.81)
+    fs.update_odometry(0.04, (0.02, 0.0, 1.0), (0.0, -3.0, 0.0))    # fast along -y: roll to +y, limited
+    f, phi, theta, _ = fs.command(0.04)
+    assert phi == pytest.approx(-fs.p.max_tilt, abs=1e-9) and abs(theta) < 1e-12
+    fs.update_odometry(0.06, (0.03, -0.01, 0.9), (0.3, 0.0, 0.0))   # 10 cm low: more thrust, still braking
+    assert fs.command(0.06)[0] > HOVER * math.hypot(0.9, 9.81) / 9.81 and fs.phase == BRAKE
+
+
+def test_the_brake_ends_below_brake_speed_and_the_hold_point_is_where_it_ended():
+    fs = LinkLossFailsafe(FailsafeParams(brake_speed=0.05))
+    fs.update_odometry(0.0, (0.0, 0.0, 1.0), (0.5, 0.0, 0.0))
+    fs.engage(0.0)
+    fs.update_odometry(0.4, (0.2, 0.01, 1.02), (0.06, 0.0, 0.0))
+    fs.command(0.4)
+    assert fs.phase == BRAKE
+    fs.update_odometry(0.5, (0.21, 0.01, 1.02), (0.03, 0.03, 0.0))    # 4.2 cm/s
+    fs.command(0.5)
+    assert fs.phase == HOLD and fs.hold_point == (0.21, 0.01, 1.0)    # altitude: the one at engagement
+    fs.update_odometry(2.45, (0.21, 0.01, 1.0), (0.0, 0.0, 0.0))
+    fs.command(2.45)
+    assert fs.phase == HOLD                                           # hold_time counts from the hold
+    fs.update_odometry(2.51, (0.21, 0.01, 1.0), (0.0, 0.0, 0.0))
+    fs.command(2.51)
+    assert fs.phase == DESCEND
+
+
+def test_the_brake_gives_up_after_brake_time():
+    fs = LinkLossFailsafe(FailsafeParams(brake_time=1.5))
+    fs.update_odometry(0.0, (0.0, 0.0, 1.0), (0.5, 0.0, 0.0))
+    fs.engage(0.0)
+    fs.update_odometry(1.49, (0.5, 0.0, 1.0), (0.5, 0.0, 0.0))       # still moving (a wind, a bad model)
+    fs.command(1.49)
+    assert fs.phase == BRAKE
+    fs.update_odometry(1.5, (0.5, 0.0, 1.0), (0.5, 0.0, 0.0))
+    fs.command(1.5)
+    assert fs.phase == HOLD and fs.hold_point == (0.5, 0.0, 1.0)
+
+
+def test_stale_odometry_while_braking_flies_blind():
+    fs = LinkLossFailsafe(FailsafeParams())
+    fs.update_odometry(0.0, (0.0, 0.0, 1.0), (0.5, 0.0, 0.0))
+    fs.engage(0.0)
+    assert fs.phase == BRAKE
+    assert fs.command(0.3)[0] == pytest.approx(fs.p.blind_thrust * HOVER) and fs.phase == BLIND
