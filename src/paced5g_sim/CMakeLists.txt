@@ -9,6 +9,7 @@ catkin_package()
 catkin_install_python(
   PROGRAMS
   nodes/crazyflie_sim
+  nodes/fault_injector
   nodes/link_emulator
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
 )
@@ -22,4 +23,8 @@ if(CATKIN_ENABLE_TESTING)
   # the whole loop over the emulated link (issue 6): scenario 1 both ways, scenario 2
   add_rostest(test/rostest/mission_s1.test)
   add_rostest(test/rostest/mission_s2.test)
+  # faults of issue 12, one flight each (bench/bench_faults.py flies the whole table)
+  add_rostest(test/rostest/fault_future_odometry.test)
+  add_rostest(test/rostest/fault_optimizer_kill.test)
+  add_rostest(test/rostest/fault_delay_step.test)
 endif()

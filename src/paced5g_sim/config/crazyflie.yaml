@@ -8,6 +8,8 @@ crazyflie_sim:
   ground_truth_rate: 500.0  # sim/ground_truth rate [Hz] (full physics rate by default)
   max_lag: 0.1              # wall-clock stall [s] after which the schedule shifts instead of catching up
   stats_file: ""            # write the counters as JSON here at shutdown ("" = don't)
+  clock_offset: 0.0         # [s] added to the odometry stamps only (tests: a drone PC clock that is off;
+                            # sim/ground_truth stays true time); sim.launch / onboard.launch clock_offset:=
   angle_max: 30.0           # roll/pitch clamp [deg] (driver's documented range; see README)
   yaw_rate_max: 200.0       # yaw rate clamp [deg/s]
   # How the simulated truth departs from the controller's model (paced5g_control/config/model.yaml:

@@ -10,6 +10,9 @@
   <arg name="edge_host" default="127.0.0.1"/>    <!-- the edge's (or the link emulator's) address -->
   <arg name="edge_port" default="47100"/>
   <arg name="uri" default="radio://0/80/2M"/>    <!-- Crazyflie radio URI (driver:=crazyflie) -->
+  <!-- tests only: the drone PC's clock minus true time [s]; the simulator stamps its odometry with
+       it and the onboard tunnel its loop-back stamps (udp_tunnel/clock_offset, set only when not 0) -->
+  <arg name="clock_offset" default="0.0"/>
 
   <include file="$(find paced5g_tunnel)/launch/tunnel.launch">
     <arg name="role" value="onboard"/>
@@ -17,10 +20,13 @@
     <arg name="peer" value="$(arg edge_host):$(arg edge_port)"/>
     <arg name="required" value="true"/>
   </include>
+  <param if="$(eval float(clock_offset) != 0.0)" name="udp_tunnel/clock_offset" type="double"
+         value="$(arg clock_offset)"/>
 
   <include if="$(eval driver == 'sim')" file="$(find paced5g_sim)/launch/sim.launch">
     <arg name="scenario" value="$(arg scenario)"/>
     <arg name="mismatch" value="$(arg mismatch)"/>
+    <arg name="clock_offset" value="$(arg clock_offset)"/>
   </include>
 
   <!-- Real flight: crazyflie_ros subscribes <tf_prefix>/cmd_vel; with an empty prefix that is

@@ -6,12 +6,14 @@
   <arg name="publish_clock" default="false"/>
   <arg name="stats_file" default=""/>
   <arg name="mismatch" default="" doc="model-mismatch preset: nominal | realistic | stress (empty: config/crazyflie.yaml's)"/>
+  <arg name="clock_offset" default="0.0" doc="[s] added to the odometry stamps (tests: a drone PC clock that is off)"/>
   <!-- config files are keyed by node name, so they load at the launch root -->
   <rosparam command="load" file="$(find paced5g_sim)/config/crazyflie.yaml"/>
   <rosparam command="load" ns="crazyflie_sim/scenario" file="$(arg scenario_file)"/>
   <param name="crazyflie_sim/real_time_factor" value="$(arg real_time_factor)"/>
   <param name="crazyflie_sim/publish_clock" value="$(arg publish_clock)"/>
   <param name="crazyflie_sim/stats_file" value="$(arg stats_file)"/>
+  <param name="crazyflie_sim/clock_offset" type="double" value="$(arg clock_offset)"/>
   <param if="$(eval mismatch != '')" name="crazyflie_sim/mismatch" type="str" value="$(arg mismatch)"/>
   <node pkg="paced5g_sim" type="crazyflie_sim" name="crazyflie_sim" output="screen" required="true"/>
 </launch>

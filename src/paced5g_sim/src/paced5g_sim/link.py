@@ -23,6 +23,11 @@ Per-direction configuration (a mapping; see config/link_profiles/*.yaml):
                           # so reordering happens exactly when the drawn delays imply it
     outages:   [{start: 20.0, duration: 2.0, period: 0}]  # nothing enters or leaves meanwhile
 
+Faults at run time (a delay step, a stall that releases a burst, an outage, extra loss) are
+:class:`paced5g_sim.link_faults.Fault`s: :meth:`Channel.inject` applies one from a time on,
+:meth:`Channel.retime` re-decides a datagram already in flight, and :meth:`Channel.simulate`
+takes them as ``(time, fault)`` pairs, exactly as the relay applies them.
+
 Everything random is seeded per direction and per purpose (delay, loss, duplication), so a
 run is reproducible and changing the loss model does not change the delays drawn.
 """
@@ -33,6 +38,7 @@ from dataclasses import dataclass, field
 
 from paced5g_msgs.params import Params, from_mapping
 from paced5g_sim.link_delay import make_delay
+from paced5g_sim.link_faults import FaultWindows
 from paced5g_sim.link_loss import Outages, make_loss
 from paced5g_sim.link_stats import ChannelStats, HistogramParams
 
@@ -68,6 +74,7 @@ class Channel:
             raise ValueError("link direction %s: duplicate must be in [0, 1]" % name)
         self._dup_rng = _rng(seed, name, "duplicate")
         self.stats = ChannelStats(histogram)
+        self.faults = FaultWindows(seed, name)
         self._seq = 0
         self._last_departure = -math.inf
         self._max_seq_out = -1
@@ -81,9 +88,18 @@ class Channel:
         if self.outages.active(t):
             st["dropped_outage"] += 1
             return []
+        if self.faults.outage(t):
+            st["dropped_fault_outage"] += 1
+            return []
         if self.loss.lost():
             st["dropped_loss"] += 1
             return []
+        if self.faults.lost(t):
+            st["dropped_fault_loss"] += 1
+            return []
+        extra = self.faults.extra_delay(t)
+        if extra > 0:
+            st["fault_delayed"] += 1
         copies = 2 if self.p_dup > 0 and self._dup_rng.random() < self.p_dup else 1
         out = []
         for _ in range(copies):
@@ -91,18 +107,45 @@ class Channel:
             if d is None:                      # the trace marks this datagram lost
                 st["dropped_loss"] += 1
                 return []
-            dep = t + d
+            dep = self._release(t + d + extra)
             if not self.reorder and dep < self._last_departure:
-                dep = self._last_departure     # FIFO: wait behind the one before
+                dep = self._release(self._last_departure)     # FIFO: wait behind the one before
                 st["held_in_order"] += 1
             if self.outages.active(dep):
                 st["dropped_outage"] += 1
+                continue
+            if self.faults.outage(dep):
+                st["dropped_fault_outage"] += 1
                 continue
             self._last_departure = max(self._last_departure, dep)
             out.append((dep, seq))
         if len(out) == 2:
             st["duplicated"] += 1
         return out
+
+    def inject(self, fault, now):
+        """Apply a :class:`~paced5g_sim.link_faults.Fault` asked for at ``now`` [s] if it concerns
+        this direction; returns its window (start, end), or None."""
+        if not fault.applies_to(self.name):
+            return None
+        return self.faults.add(fault, now)
+
+    def _release(self, dep):
+        """``dep``, or the end of the stall that holds a datagram due then (counted)."""
+        released = self.faults.release(dep)
+        if released > dep:
+            self.stats.c["stalled"] += 1
+        return released
+
+    def retime(self, dep):
+        """A datagram already in flight, due at ``dep``, after a fault was injected: its new
+        departure (a stall holds it until the stall ends), or None when an outage drops it (counted)."""
+        released = self._release(dep)
+        if self.faults.outage(released):
+            self.stats.c["dropped_fault_outage"] += 1
+            return None
+        self._last_departure = max(self._last_departure, released)
+        return released
 
     def delivered(self, seq, t_in, t_due, t_out):
         """A copy entered at ``t_in``, due at ``t_due``, actually left at ``t_out``."""
@@ -120,18 +163,29 @@ class Channel:
         s.err_hist.add(err)
         s.hist.add(t_out - t_in)
 
-    def simulate(self, arrivals):
+    def simulate(self, arrivals, faults=()):
         """Offline: admit each arrival time, deliver every copy exactly on time, in departure order.
+        ``faults``: ``(time, Fault)`` pairs, each injected at its time as the relay does (the
+        copies still in flight then are re-timed).
 
         Returns [(departure, entry seq, arrival)] in the order they leave.
         """
-        pending = []
-        for t in arrivals:
-            pending.extend((dep, seq, t) for dep, seq in self.admit(t))
-        pending.sort()
-        for dep, seq, t in pending:
+        events = sorted([(t, 1, None) for t in arrivals] + [(t, 0, f) for t, f in faults], key=lambda e: e[:2])
+        pending, out = [], []
+        for t, is_arrival, fault in events:
+            gone = [p for p in pending if p[0] <= t]             # left before this event
+            out.extend(gone)
+            pending = [p for p in pending if p[0] > t]
+            if is_arrival:
+                pending.extend((dep, seq, t) for dep, seq in self.admit(t))
+            elif self.inject(fault, t) is not None:
+                pending = [(d, seq, t_in) for d, seq, t_in in ((self.retime(dep), seq, t_in)
+                                                                for dep, seq, t_in in sorted(pending)) if d is not None]
+        out.extend(pending)
+        out.sort()
+        for dep, seq, t in out:
             self.delivered(seq, t, dep, dep)
-        return pending
+        return out
 
 
 @dataclass

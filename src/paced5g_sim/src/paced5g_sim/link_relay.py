@@ -13,6 +13,11 @@ is still delayed from the moment it arrived. The loop sleeps in select() until s
 the next departure and spins the last ``spin`` seconds, which keeps the departure error well
 under a millisecond on an idle core (the kernel's timer slack alone is ~50 us).
 
+Faults at run time (:mod:`paced5g_sim.link_faults`): with ``--control HOST:PORT`` the relay
+also reads JSON fault requests there, applies each to its channels from that moment (the
+datagrams in flight are re-timed: a stall holds them, an outage drops them) and answers the
+sender; the faults applied are listed in the counters (``faults``).
+
 Counters go to ``--stats-file`` as JSON (rewritten every ``stats_period`` s and at exit;
 format: {"profile", "seed", "elapsed", "up": {...}, "down": {...}}, per direction the keys of
 :meth:`paced5g_sim.link_stats.ChannelStats.as_dict`), and a summary is printed at exit.
@@ -30,6 +35,7 @@ import threading
 import time
 
 from paced5g_sim.link import channels, load_profile
+from paced5g_sim.link_faults import parse_fault
 
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)   # Linux value; Python does not export it
 _TS = struct.Struct("@ll")                                # struct timespec
@@ -88,7 +94,8 @@ def write_json_atomic(path, data):
 
 
 class LinkRelay:
-    def __init__(self, listen, edge, up, down, spin=0.0003, clock=time.monotonic):
+    def __init__(self, listen, edge, up, down, spin=0.0003, clock=time.monotonic, control=None):
+        """``control``: (host, port) to take fault requests on (None: no control channel)."""
         self.up, self.down = up, down
         self.spin, self.clock = spin, clock
         self.onboard = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -106,6 +113,12 @@ class LinkRelay:
         self.t0 = None
         self.recv_errors = 0
         self.realtime = False
+        self.faults = []              # the faults applied: their mapping, direction windows [s since t0]
+        self.control = None
+        if control is not None:
+            self.control = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.control.bind(control)
+            self.control.setblocking(False)
 
     @property
     def listen_address(self):
@@ -116,9 +129,59 @@ class LinkRelay:
         """Where the edge sees the onboard side's datagrams come from."""
         return self.edge.getsockname()
 
+    @property
+    def control_address(self):
+        return self.control.getsockname() if self.control is not None else None
+
     def close(self):
         self.onboard.close()
         self.edge.close()
+        if self.control is not None:
+            self.control.close()
+
+    # --- faults --------------------------------------------------------------------------------
+    def inject(self, fault):
+        """Apply a Fault from now on; re-time the datagrams in flight. Returns (start, end) [s since t0]."""
+        self.t0 = self.clock() if self.t0 is None else self.t0
+        now = self.clock() - self.t0
+        window = None
+        for direction, ch in (("up", self.up), ("down", self.down)):
+            w = ch.inject(fault, now)
+            if w is None:
+                continue
+            window = w
+            kept = []
+            for due, n, d, seq, t_in, data in self.heap:
+                if d == direction:
+                    new = ch.retime(due - self.t0)
+                    if new is None:
+                        continue
+                    due = new + self.t0
+                kept.append((due, n, d, seq, t_in, data))
+            heapq.heapify(kept)
+            self.heap = kept
+        self.faults.append(dict(fault.to_dict(), start=window[0], end=window[1]))
+        return window
+
+    def _control(self):
+        """Answer every pending fault request on the control socket."""
+        while True:
+            try:
+                data, addr = self.control.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                self.recv_errors += 1
+                continue
+            try:
+                start, end = self.inject(parse_fault(data))
+                reply = {"ok": True, "id": len(self.faults) - 1, "start": start, "end": end}
+            except ValueError as e:
+                reply = {"ok": False, "error": str(e)}
+            try:
+                self.control.sendto(json.dumps(reply).encode("utf-8"), addr)
+            except OSError:
+                self.recv_errors += 1
 
     # --- receiving -----------------------------------------------------------------------------
     def _drain(self, sock, channel, direction):
@@ -162,7 +225,7 @@ class LinkRelay:
         """Relay until ``should_stop()``. ``on_idle(now, slack)`` runs every turn of the loop with the
         time to the next departure, so housekeeping can wait for a gap in the traffic."""
         self.t0 = self.clock() if self.t0 is None else self.t0
-        socks = [self.onboard, self.edge]
+        socks = [self.onboard, self.edge] + ([self.control] if self.control is not None else [])
         chans = {self.onboard: (self.up, "up"), self.edge: (self.down, "down")}
         while not should_stop():
             self._send_due()
@@ -174,7 +237,10 @@ class LinkRelay:
             timeout = max(0.0, min(wait, idle) - self.spin)
             ready, _, _ = select.select(socks, [], [], timeout)
             for s in ready:
-                self._drain(s, *chans[s])
+                if s is self.control:
+                    self._control()
+                else:
+                    self._drain(s, *chans[s])
             if self.heap:
                 due = self.heap[0][0]
                 if due - self.clock() <= self.spin:
@@ -185,7 +251,7 @@ class LinkRelay:
         now = self.clock()
         return {"profile": profile_name, "seed": seed, "elapsed": (now - self.t0) if self.t0 else 0.0,
                 "kernel_timestamps": self.kernel_ts, "realtime": self.realtime, "recv_errors": self.recv_errors,
-                "peer": "%s:%d" % self.peer if self.peer else "",
+                "peer": "%s:%d" % self.peer if self.peer else "", "faults": list(self.faults),
                 "up": self.up.stats.as_dict(), "down": self.down.stats.as_dict()}
 
 
@@ -200,6 +266,11 @@ def summary(stats):
                          d, s["received"], s["delivered"], s["dropped_loss"], s["dropped_outage"],
                          s["dropped_no_peer"] + s["dropped_send_error"], s["duplicated"], s["reordered"],
                          ms(s["delay_mean"]), ms(s["delay_std"]), ms(s["delay_max"]), ms(s["delivery_error_p99"])))
+        if s.get("dropped_fault_outage") or s.get("dropped_fault_loss") or s.get("stalled") or s.get("fault_delayed"):
+            lines.append("       faults: dropped outage %d loss %d, stalled %d, delayed %d" % (
+                s["dropped_fault_outage"], s["dropped_fault_loss"], s["stalled"], s["fault_delayed"]))
+    for f in stats.get("faults") or []:
+        lines.append("  fault %s %s from %.2f s to %.2f s" % (f["kind"], f["direction"], f["start"], f["end"]))
     return "\n".join(lines)
 
 
@@ -218,6 +289,8 @@ def build_parser():
     ap.add_argument("--rt-priority", type=int, default=10,
                     help="ask for SCHED_FIFO at this priority so delivery does not wait for a busy CPU "
                          "(0: normal scheduling; silently normal where not permitted)")
+    ap.add_argument("--control", type=parse_addr, default=None,
+                    help="HOST:PORT to take fault requests on (JSON, paced5g_sim.link_faults; port 0: any)")
     ap.add_argument("--ros-stats", action="store_true",
                     help="also publish paced5g_msgs/LinkStats on link/stats (needs ROS_MASTER_URI)")
     ap.add_argument("--quiet", action="store_true", help="no summary at exit")
@@ -234,9 +307,10 @@ def main(argv=None, on_stats=None):
         print("link_emulator: %s" % e, file=sys.stderr)
         return 2
     try:
-        relay = LinkRelay(args.listen, args.edge, up, down, spin=args.spin)
+        relay = LinkRelay(args.listen, args.edge, up, down, spin=args.spin, control=args.control)
     except OSError as e:
-        print("link_emulator: cannot bind %s:%d: %s" % (args.listen + (e,)), file=sys.stderr)
+        print("link_emulator: cannot bind %s:%d%s: %s" % (args.listen + (
+            " or the control address %s:%d" % args.control if args.control else "", e)), file=sys.stderr)
         return 2
     relay.realtime = set_realtime(args.rt_priority) if threading.current_thread() is threading.main_thread() else False
     stop = []
@@ -265,8 +339,9 @@ def main(argv=None, on_stats=None):
             return True
         return False
 
-    print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s%s" % (
+    print("link_emulator: profile %s, listening on %s:%d, edge %s:%d, seed %d%s%s%s" % (
         prof.name, args.listen[0], relay.listen_address[1], args.edge[0], args.edge[1], args.seed,
+        ", faults on %s:%d" % relay.control_address if relay.control is not None else "",
         "" if relay.kernel_ts else " (no kernel timestamps)", "" if relay.realtime else " (normal scheduling)"),
         flush=True)
     try:

@@ -81,7 +81,9 @@ class HistogramParams(Params):
 
 class ChannelStats:
     COUNTERS = ("received", "delivered", "dropped_loss", "dropped_outage", "dropped_no_peer", "dropped_send_error",
-                "duplicated", "reordered", "delayed", "held_in_order")
+                "duplicated", "reordered", "delayed", "held_in_order",
+                # injected at run time (paced5g_sim.link_faults)
+                "dropped_fault_outage", "dropped_fault_loss", "stalled", "fault_delayed")
 
     def __init__(self, histogram=None):
         """``histogram``: HistogramParams, or its mapping (None: the defaults)."""

@@ -57,6 +57,8 @@ class SimConfig(Params):
     ground_truth_rate: float = 0.0    # sim/ground_truth messages per sim second [Hz]
     max_lag: float = 0.1              # wall-clock stall [s] after which the pacer shifts its schedule
     stats_file: str = ""              # write the counters as JSON here at shutdown ("": don't)
+    clock_offset: float = 0.0         # [s] the drone PC's clock minus true time, on the odometry stamps
+                                      # only (tests: a PC whose clock is off); sim/ground_truth stays true
     scenario: dict = field(default_factory=dict)   # config/scenarios/*.yaml, loaded by the launch file
     # set by from_dict, not from the mapping
     resolved_mismatch: Mismatch = field(init=False, default_factory=Mismatch)

@@ -24,6 +24,7 @@ RECORDED = (
     Topic("tunnel/stats", ("paced5g_msgs/TunnelStats",), True, True),
     Topic("sim/ground_truth", ("paced5g_msgs/SimGroundTruth",), False, True),
     Topic("cmd_vel", ("geometry_msgs/Twist",), False, True),
+    Topic("arbiter/mode", ("std_msgs/String",), False, True),   # the onboard arbiter's state (latched)
 )
 TYPES = collections.OrderedDict((t.name, t.types) for t in RECORDED)
 EDGE_ONLY = tuple(t.name for t in RECORDED if t.edge and not t.onboard)

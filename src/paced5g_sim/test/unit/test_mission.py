@@ -134,3 +134,70 @@ def test_flight_time_is_hold_plus_a_lap_of_the_shipped_shape():
     assert lap_time("fast_circle") == pytest.approx(2 * math.pi * traj.radius / traj.speed)
     assert RunSpec("x", hold=3.0).flight_time() == pytest.approx(3.0 + lap_time("fast_circle") + 2.0)
     assert RunSpec("x", duration=7.0).flight_time() == 7.0
+
+
+NODE_TREE = r"""
+import subprocess, sys, time
+kids = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "__name:=%s" % n]) for n in sys.argv[1:]]
+time.sleep(60)
+"""
+
+
+def test_a_node_is_found_by_its_ros_name_under_its_launch_and_killed_like_a_crash(tmp_path):
+    with procs.ProcessGroup(str(tmp_path / "logs")) as pg:
+        launch = pg.start("edge", [sys.executable, "-c", NODE_TREE, "mpc", "optimizer"])
+        assert procs.wait_until(lambda: pg.node_pids("edge", "optimizer"), 10.0, 0.05)
+        (opt,) = pg.node_pids("edge", "optimizer")
+        assert pg.node_pids("edge", "mpc") != [opt] and pg.node_pids("edge", "udp_tunnel") == []
+        assert procs.kill([opt]) == [opt]
+        assert procs.wait_until(lambda: not pg.node_pids("edge", "optimizer"), 10.0, 0.05)   # zombies do not count
+        assert launch.poll() is None and pg.dead() == []      # the node died, not the launch
+        signalled = pg.kill_tree("edge")
+        assert launch.pid in signalled and len(signalled) == 2  # the launch and the mpc left
+        assert procs.wait_until(lambda: pg.dead(), 10.0, 0.05) == [("edge", -9)]
+
+
+def test_restart_runs_the_same_command_again_and_transient_ones_are_not_dead(tmp_path):
+    with procs.ProcessGroup(str(tmp_path / "logs")) as pg:
+        env = dict(os.environ, WORD="again")
+        pg.start("core", [sys.executable, "-c", "import os; print(os.environ['WORD'])"], env)
+        pg.start("once", [sys.executable, "-c", "pass"], transient=True)
+        assert procs.wait_until(lambda: pg.dead(), 10.0, 0.05) == [("core", 0)]
+        p = pg.restart("core")
+        p.wait(10.0)
+        assert pg.proc("core") is p and [n for n, _ in pg.procs].count("core") == 1
+        assert pg.dead() == [("core", 0)]                    # the once-only tool never shows up
+    assert (tmp_path / "logs" / "core.log").read_text().split() == ["again", "again"]
+
+
+class SupervisedGroup(FakeGroup):
+    """A FakeGroup whose processes can die and be restarted."""
+
+    def restart(self, name):
+        self.started.append((name, "restart", None))
+        self.ended = [e for e in self.ended if e[0] != name]
+
+
+def test_fly_runs_events_on_time_restarts_the_supervised_and_tolerates_what_it_was_told(tmp_path):
+    g = SupervisedGroup()
+    fl = Flight(g, str(tmp_path), "t", log=lambda *_: None)
+    calls, restarted = [], []
+    t0 = time.monotonic()
+
+    def kill_core():
+        calls.append(time.monotonic() - t0)
+        g.ended.append(("roscore_edge", -9))
+        g.ended.append(("edge", 1))
+        return {"fault": "kill"}
+
+    fl.fly(1.0, events=[(0.3, kill_core)], supervised={"roscore_edge": lambda: restarted.append(1)},
+           tolerate=("edge",))
+    assert len(calls) == 1 and 0.3 <= calls[0] < 0.6
+    assert restarted == [1] and ("roscore_edge", "restart", None) in g.started
+    assert [r["name"] for r in fl.meta["restarts"]] == ["roscore_edge"]
+    assert [(e["name"], e["returncode"]) for e in fl.meta["ended"]] == [("edge", 1)]
+    ev = fl.meta["events"][0]
+    assert ev["fault"] == "kill" and ev["at"] == 0.3 and ev["wall_time"] >= fl.meta["live_wall_time"]
+    g.ended.append(("onboard", 1))
+    with pytest.raises(RuntimeError, match="onboard"):
+        fl.fly(0.5, tolerate=("edge",))

@@ -4,7 +4,9 @@ deployment harness (tests/deploy/netns_flight.py) (ROS-free).
 A flight is: the link emulator between the onboard tunnel and the edge's, a recorder per graph
 (topics from paced5g_sim.topics), the onboard side (paced5g_sim's onboard.launch), on the one
 machine also the edge (paced5g_control's edge.launch), then waiting until commands and
-odometry cross the link, flying for a while with the processes watched, and closing the bags.
+odometry cross the link, flying for a while with the processes watched (and, for the fault
+benchmark, events at given times after the loop went live, the deaths of some processes
+tolerated and others restarted by a supervisor), and closing the bags.
 Where a process runs is a :class:`Site`: its environment and an argv prefix (nothing on the
 one machine; ``ip netns exec NS ...`` in the harness). The processes live in a
 :class:`~paced5g_sim.mission.procs.ProcessGroup`, which stops them all on exit.
@@ -74,7 +76,7 @@ class Flight:
         self.group, self.run_dir, self.name, self.log = group, run_dir, name, log
         self.stats_file = os.path.join(run_dir, "link.json")
         self.recorders = []
-        self.meta = {}  # live_wall_time, end_wall_time once flown
+        self.meta = {}  # live_wall_time, end_wall_time once flown; events, restarts, ended if any
         os.makedirs(run_dir, exist_ok=True)
         if os.path.exists(self.stats_file):
             os.remove(self.stats_file)
@@ -83,17 +85,20 @@ class Flight:
         return self.group.start(name, site.argv(cmd), site.env)
 
     # -- the processes
-    def link(self, site, profile, listen, edge, seed=1):
-        """The link emulator: relays UDP between ``listen`` (the drone dials it) and ``edge``."""
+    def link(self, site, profile, listen, edge, seed=1, control=None):
+        """The link emulator: relays UDP between ``listen`` (the drone dials it) and ``edge``;
+        ``control`` ("host:port"): where it takes faults (paced5g_sim.link_faults)."""
         return self.start("link_emulator", site, [
             node_path("paced5g_sim", "link_emulator"), "--profile", profile, "--listen", listen, "--edge", edge,
-            "--seed", str(seed), "--stats-file", self.stats_file, "--stats-period", "0.5"])
+            "--seed", str(seed), "--stats-file", self.stats_file, "--stats-period", "0.5"]
+            + (["--control", control] if control else []))
 
-    def record(self, site, graph):
-        """rosbag of ``graph``'s recorded topics into ``<run_dir>/<graph>.bag``."""
-        name = "rosbag_" + graph
+    def record(self, site, graph, suffix=""):
+        """rosbag of ``graph``'s recorded topics into ``<run_dir>/<graph><suffix>.bag`` (a suffix
+        for a second recorder, after the graph's master was restarted)."""
+        name = "rosbag_" + graph + suffix
         self.recorders.append(name)
-        return self.start(name, site, ["rosbag", "record", "-O", os.path.join(self.run_dir, graph + ".bag"),
+        return self.start(name, site, ["rosbag", "record", "-O", os.path.join(self.run_dir, graph + suffix + ".bag"),
                                        "--tcpnodelay"] + topics.recorded(graph))
 
     def onboard(self, site, scenario, key_file, edge_host, edge_port, extra=None):
@@ -107,10 +112,29 @@ class Flight:
         return self.start("edge", site, ["roslaunch", "--wait", "paced5g_control", "edge.launch"] + launch_args(args))
 
     # -- the flight
-    def check_alive(self, when):
+    def check_alive(self, when, tolerate=()):
+        """Raise when a process ended; one named in ``tolerate`` is recorded in meta["ended"] once."""
         dead = self.group.dead()
+        ended = self.meta.setdefault("ended", []) if tolerate else []
+        for name, code in dead:
+            if name in tolerate and not any(e["name"] == name for e in ended):
+                self.log("[%s] %s ended (exit code %s); flying on" % (self.name, name, code))
+                ended.append({"name": name, "returncode": code, "wall_time": time.time()})
+        dead = [d for d in dead if d[0] not in tolerate]
         if dead:
             raise RuntimeError("%s ended %s (logs in %s)" % (dead, when, self.group.log_dir))
+
+    def supervise(self, supervised):
+        """Restart each process of ``supervised`` (name -> callable run after the restart, or
+        None) that died, as a supervisor would; recorded in meta["restarts"]."""
+        for name, code in self.group.dead():
+            if name in supervised:
+                self.log("[%s] %s died (exit code %s): restarting it" % (self.name, name, code))
+                self.group.restart(name)
+                self.meta.setdefault("restarts", []).append({"name": name, "returncode": code,
+                                                             "wall_time": time.time()})
+                if supervised[name] is not None:
+                    supervised[name]()
 
     def wait_live(self, timeout):
         """Until commands flow: >= LIVE_DOWN_RATE datagrams/s down over a second and odometry up."""
@@ -129,18 +153,34 @@ class Flight:
         wait_for(live, timeout, "commands and odometry to cross the link", interval=0.2)
         return time.monotonic() - t0
 
-    def fly(self, seconds, progress_period=5.0):
-        """``seconds`` of flight with the processes watched and the link's counters logged."""
+    def fly(self, seconds, progress_period=5.0, events=(), supervised=None, tolerate=()):
+        """``seconds`` of flight with the processes watched and the link's counters logged.
+
+        ``events``: (seconds after the start of the flight, callable) pairs, each called once when
+        its time has come (its return value, if any, goes into meta["events"] with the wall time);
+        ``supervised``: see :meth:`supervise`; ``tolerate``: processes whose end does not stop the
+        flight (see :meth:`check_alive`).
+        """
         self.meta["live_wall_time"] = time.time()
-        end = time.monotonic() + seconds
+        t0 = time.monotonic()
+        end = t0 + seconds
+        todo = sorted(events, key=lambda e: e[0])
         next_print = 0.0
         while time.monotonic() < end:
-            self.check_alive("during the flight")
+            if supervised:
+                self.supervise(supervised)
+            self.check_alive("during the flight", tolerate)
+            while todo and time.monotonic() - t0 >= todo[0][0]:
+                at, fn = todo.pop(0)
+                wall = time.time()
+                out = fn()
+                self.meta.setdefault("events", []).append(dict(out or {}, at=at, wall_time=wall))
             if time.monotonic() >= next_print:
                 self.log("[%s] %4.0f s left  %s" % (self.name, end - time.monotonic(),
                                                     link_progress(read_json(self.stats_file))))
                 next_print = time.monotonic() + progress_period
-            time.sleep(0.2)
+            wait = min(0.2, todo[0][0] - (time.monotonic() - t0)) if todo else 0.2
+            time.sleep(max(0.0, wait))
         self.meta["end_wall_time"] = time.time()
 
     def close_bags(self):

@@ -110,19 +110,50 @@ class ProcessGroup:
     def __init__(self, log_dir):
         self.log_dir = log_dir
         self.procs = []  # (name, Popen)
-        self._started = set()   # names started before: their log is appended to, not replaced
+        self._started = {}      # name -> (argv, env) of its last start: its log is appended to, it can restart
+        self._transient = set()  # names expected to end on their own (not reported by dead())
         os.makedirs(log_dir, exist_ok=True)
 
     def log_path(self, name):
         return os.path.join(self.log_dir, name + ".log")
 
-    def start(self, name, argv, env=None):
+    def start(self, name, argv, env=None, transient=False):
         """Start a named process; the first start of a name in this group begins a fresh log (a
-        re-run into the same directory never shows the last run's tail), a restart appends."""
+        re-run into the same directory never shows the last run's tail), a restart appends.
+        ``transient``: it is meant to end by itself (a one-shot tool), so :meth:`dead` skips it."""
         proc = start(argv, env, self.log_path(name), append=name in self._started)
-        self._started.add(name)
+        self._started[name] = (list(argv), env)
+        if transient:
+            self._transient.add(name)
         self.procs.append((name, proc))
         return proc
+
+    def restart(self, name):
+        """Start ``name`` again with the command and environment of its last start (what a
+        supervisor does after it died); whatever is left of the old one is stopped first."""
+        argv, env = self._started[name]
+        if any(n == name for n, _ in self.procs):
+            self.stop(name)
+        return self.start(name, argv, env, transient=name in self._transient)
+
+    def proc(self, name):
+        """The Popen of the living entry ``name``."""
+        for n, p in self.procs:
+            if n == name:
+                return p
+        raise KeyError(name)
+
+    def node_pids(self, name, node):
+        """PIDs of the living descendants of process ``name`` that are the ROS node ``node``
+        (``__name:=node``), e.g. one node under a roslaunch."""
+        return sorted(pid for pid in _descendants(self.proc(name).pid) if _proc_name(pid) == node)
+
+    def kill_tree(self, name, sig=signal.SIGKILL):
+        """Signal process ``name`` and all its descendants at once (a crash, not a stop: nothing
+        is waited for); returns the PIDs signalled."""
+        leader = self.proc(name).pid
+        pids = [leader] + sorted(_descendants(leader))
+        return kill(pids, sig)
 
     def usage(self):
         """Per process of the group and its descendants, alive now: name -> (cpu s, peak RSS MiB)."""
@@ -137,8 +168,8 @@ class ProcessGroup:
         return out
 
     def dead(self):
-        """Names and exit codes of processes that ended on their own."""
-        return [(n, p.returncode) for n, p in self.procs if p.poll() is not None]
+        """Names and exit codes of processes that ended on their own (transient ones aside)."""
+        return [(n, p.returncode) for n, p in self.procs if p.poll() is not None and n not in self._transient]
 
     def stop(self, name):
         for i, (n, p) in enumerate(self.procs):
@@ -164,6 +195,18 @@ class ProcessGroup:
 
     def __exit__(self, *exc):
         self.stop_all()
+
+
+def kill(pids, sig=signal.SIGKILL):
+    """Send ``sig`` to each PID that still exists; returns those signalled."""
+    done = []
+    for pid in pids:
+        try:
+            os.kill(pid, sig)
+            done.append(pid)
+        except (ProcessLookupError, PermissionError):
+            pass
+    return done
 
 
 def _proc_name(pid):

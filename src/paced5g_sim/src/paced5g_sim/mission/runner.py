@@ -9,6 +9,7 @@ its own bag; the run directory then holds everything the report needs: ``edge.ba
 This module only orchestrates processes (through paced5g_sim.mission.flight); no ROS import,
 so it runs from any Python of the sourced workspace.
 """
+import functools
 import math
 import os
 import socket
@@ -91,6 +92,20 @@ def _start_masters(fl, sites, uris, own_edge):
     wait_for(lambda: all(_master_online(u) for u in uris.values()), 30, "the two ROS masters")
 
 
+@dataclass
+class LiveRun:
+    """What an event of :func:`run` may act on once the loop is live (the fault benchmark's kills,
+    injections and link faults): the processes, the flight, the two masters' URIs, where each
+    graph's processes run, and the link emulator's control address (host, port)."""
+
+    group: ProcessGroup
+    flight: Flight
+    uris: dict
+    sites: dict
+    link_control: tuple
+    log: object = print
+
+
 def _sites(logs, uris):
     base = dict(os.environ, ROS_IP="127.0.0.1", ROS_LOG_DIR=os.path.join(logs, "ros"), PYTHONUNBUFFERED="1")
     base.pop("ROS_HOSTNAME", None)
@@ -98,16 +113,23 @@ def _sites(logs, uris):
             "onboard": Site(dict(base, ROS_MASTER_URI=uris["onboard"]))}
 
 
-def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None, on_live=None):
+def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None, on_live=None, events=(),
+        tolerate=()):
     """Fly one run into ``run_dir``; returns the run.yaml dict. Raises on a failed start.
 
     ``edge_master``: URI of a running master to use as the edge graph's (a rostest's);
-    by default both masters are started here. ``on_live`` is called once the loop is live.
+    by default both masters are started here, and the edge's is supervised: when it dies it is
+    started again on its port with the same command and environment, and a second edge recorder
+    (``edge_restart<n>.bag``) joins the new graph. ``on_live`` is called once the loop is live.
+    ``events``: (seconds after the loop went live, callable taking a :class:`LiveRun`) pairs, each
+    called once at its time (what it returns goes into run.yaml's ``events``); ``tolerate``:
+    processes of the group whose end does not stop the flight (recorded in run.yaml's ``ended``).
     """
     logs = os.path.join(run_dir, "logs")
     uris = {"edge": edge_master or "http://127.0.0.1:%d" % free_port(),
             "onboard": "http://127.0.0.1:%d" % free_port()}
     tunnel_port, link_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    control = ("127.0.0.1", free_port(socket.SOCK_DGRAM))
     sites = _sites(logs, uris)
     nmpc = control_config().nmpc
     meta = {"name": spec.name, "spec": asdict(spec), "edge_master": uris["edge"], "onboard_master": uris["onboard"],
@@ -115,7 +137,8 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
     with ProcessGroup(logs) as pg:
         fl = Flight(pg, run_dir, spec.name, log)
         _start_masters(fl, sites, uris, own_edge=not edge_master)
-        fl.link(sites["link"], spec.link_profile, "127.0.0.1:%d" % link_port, "127.0.0.1:%d" % tunnel_port, spec.seed)
+        fl.link(sites["link"], spec.link_profile, "127.0.0.1:%d" % link_port, "127.0.0.1:%d" % tunnel_port, spec.seed,
+                "%s:%d" % control)
         fl.record(sites["onboard"], "onboard")
         fl.record(sites["edge"], "edge")
         onboard_args = dict({"mismatch": spec.mismatch} if spec.mismatch else {}, **spec.extra_onboard_args)
@@ -131,7 +154,15 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
         log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, took, spec.flight_time()))
         if on_live:
             on_live()
-        fl.fly(spec.flight_time())
+        live = LiveRun(pg, fl, uris, sites, control, log)
+        restarts = []
+
+        def edge_recorder():   # the first recorder knows only the dead master: one more for the new graph
+            restarts.append(1)
+            fl.record(sites["edge"], "edge", "_restart%d" % len(restarts))
+
+        fl.fly(spec.flight_time(), events=[(at, functools.partial(fn, live)) for at, fn in events],
+               supervised=None if edge_master else {"roscore_edge": edge_recorder}, tolerate=tolerate)
         meta["resources"] = _resources(use0, pg.usage(), time.monotonic() - t_use0)
         fl.close_bags()
     return fl.write_run(meta)  # after the link emulator's exit: its final counters

@@ -94,6 +94,11 @@ def _twist(msg):
     return {"thrust": msg.linear.z, "roll_deg": msg.linear.y, "pitch_deg": msg.linear.x}
 
 
+def _string(msg):
+    """arbiter/mode (std_msgs/String, no header): its time is the recorder's, ``bag_t``."""
+    return {"data": msg.data}
+
+
 def _tunnel_stats(msg):
     drops = dict(zip(msg.drop_reasons, (int(c) for c in msg.drop_counts)))
     for ts in msg.topics:
@@ -113,11 +118,12 @@ CONVERTERS = {
     "paced5g_msgs/ControlStamped": _command,
     "paced5g_msgs/MpcDiagnostics": _mpc_diagnostics,
     "geometry_msgs/Twist": _twist,
+    "std_msgs/String": _string,
     "paced5g_msgs/TunnelStats": _tunnel_stats,
     "diagnostic_msgs/DiagnosticArray": _diagnostic_array,
 }
 # fields kept as Python lists (strings, dicts) instead of numpy arrays
-_OBJECT_FIELDS = ("shape", "predictor", "method", "solver", "status", "endpoint", "drops", "messages",
+_OBJECT_FIELDS = ("shape", "predictor", "method", "solver", "status", "endpoint", "drops", "messages", "data",
                   "disturbance_state")
 
 
