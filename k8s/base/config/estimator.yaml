@@ -21,6 +21,8 @@ state_estimator:
     jump_tolerance: 0.1    # stamp ahead of the recent ones by more than the arrival gap + this: future [s]
     jump_window: 10.0      # "the recent ones": the odometry accepted in the last this long [s]
     resync_after: 0.2      # every sample refused (time) this long: the newest becomes the baseline [s]
+    late_tolerance: 0.3    # lag (arrival - stamp) above the recent smallest by more: late (a released queue) [s]
+    late_resync_after: 1.0 # every sample late this long: a lasting change of the lag, the newest is the baseline [s]
   delay:
     method: cumulative     # cumulative (eq. 5 exactly) | ewma | window
     prior: 0.0             # tau_hat before the first loop-back [s] (eq. 5: tau(0) = 0)

@@ -17,9 +17,11 @@ values no flight produces (odometry.limit_problem: ``outside_volume``, ``too_fas
 obstacle only while active) and stamps that cannot be right (odometry.StampGate:
 ``out_of_order``, not newer than the last accepted, so the predictor always starts from the
 newest sample and the observer never learns from a reordered one; ``future``, after the
-arrival on the clock offset's reckoning or jumping ahead of the recent samples). When a stream
-has been refused for ``limits.resync_after`` while samples kept coming, the newest becomes the
-new baseline (``<kind>_odom_resync``, a warning). For the UAV that also restarts the clock
+arrival on the clock offset's reckoning or jumping ahead of the recent samples; ``late``, measured
+``limits.late_tolerance`` longer before its arrival than the recent samples, e.g. the queue a
+stalled link releases: predicting from it as if fresh would steer from where the drone was seconds
+ago). When a stream has been refused for ``limits.resync_after`` (only late ones:
+``limits.late_resync_after``) while samples kept coming, the newest becomes the new baseline (``<kind>_odom_resync``, a warning). For the UAV that also restarts the clock
 offset estimate (the drone's clock stamps both its odometry and the loop-backs: a lasting
 disagreement means the clock stepped; three loop-backs re-establish it) and, when the baseline
 moved back in time, resets the disturbance observer (d re-learnt, about 1 s); a forward move

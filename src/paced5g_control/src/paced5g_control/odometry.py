@@ -102,9 +102,16 @@ class StampGate:
       uplink delay by more than the tolerance on a reordering link would refuse every new
       sample: the tunnel drops the older ones still in flight.)
 
+    - "late": a lag above the smallest of the last ``jump_window`` by more than ``late_tolerance``:
+      measured long before it arrived, e.g. the queue a stalled link releases at once. The
+      prediction starts from the newest odometry as if it had just been measured, so an old one
+      would steer the drone from where it was seconds ago.
+
     No lock-out: when every sample has been refused for ``resync_after`` seconds while they kept
     coming (no gap above ``resync_after`` between two), the newest becomes the new baseline
-    (``check`` returns resync True; the caller accepts it and counts it).
+    (``check`` returns resync True; the caller accepts it and counts it). Late samples take
+    ``late_resync_after`` instead (a lasting rise of the uplink delay or a step back of the
+    drone's clock): a released queue drains well within it and is refused whole.
     """
 
     def __init__(self, limits):
@@ -113,6 +120,7 @@ class StampGate:
         self._lags = collections.deque()   # (arrival, lag) of accepted samples, lags increasing
         self._refused_since = None  # arrival of the first refused sample of the current episode
         self._last_refused = None
+        self._all_late = True       # every refusal of the episode was "late"
 
     def check(self, stamp, arrival, offset=None):
         """Returns (reason, resync): (None, False) accepted; (reason, False) refused; (reason,
@@ -125,8 +133,11 @@ class StampGate:
         lim = self.limits
         if self._refused_since is None or arrival - self._last_refused > lim.resync_after:
             self._refused_since = arrival       # a new episode: the samples had stopped in between
+            self._all_late = True
         self._last_refused = arrival
-        if arrival - self._refused_since < lim.resync_after:
+        self._all_late = self._all_late and reason == "late"
+        wait = lim.late_resync_after if self._all_late else lim.resync_after
+        if arrival - self._refused_since < wait:
             return reason, False
         self._lags.clear()
         self._accept(stamp, arrival)
@@ -143,6 +154,8 @@ class StampGate:
             lags.popleft()
         if lags and arrival - stamp < lags[0][1] - lim.jump_tolerance:
             return "future"
+        if lags and arrival - stamp > lags[0][1] + lim.late_tolerance:
+            return "late"
         return None
 
     def _accept(self, stamp, arrival):

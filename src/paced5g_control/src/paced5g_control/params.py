@@ -371,13 +371,16 @@ class OdometryLimits(Params):
     jump_tolerance: float = 0.1      # stamp ahead of the recent ones by more than their arrival gap + this: refused [s]
     jump_window: float = 10.0        # "the recent ones": accepted in this long [s]
     resync_after: float = 0.2        # everything refused for this long: the newest is the new baseline [s]
+    late_tolerance: float = 0.3      # lag (arrival - stamp) above the recent smallest by more: refused as late [s]
+    late_resync_after: float = 1.0   # everything late for this long: a lasting change, the newest is the baseline [s]
 
     def check(self):
         s = self.SECTION
         if not all(lo < hi for lo, hi in zip(self.volume_min, self.volume_max)):
             raise ValueError("%s: volume_min must be below volume_max on every axis, got %r, %r"
                              % (s, self.volume_min, self.volume_max))
-        _positive(s, self, ("max_speed", "future_tolerance", "jump_tolerance", "jump_window", "resync_after"))
+        _positive(s, self, ("max_speed", "future_tolerance", "jump_tolerance", "jump_window", "resync_after",
+                           "late_tolerance", "late_resync_after"))
 
 
 @dataclass

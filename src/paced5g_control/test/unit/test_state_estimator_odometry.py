@@ -103,3 +103,23 @@ def test_stamp_gate_resyncs_after_resync_after_of_refusals():
     k = results.index(first_ok[0])
     assert all(r == ("out_of_order", False) for r in results[:k]) and all(r == (None, False) for r in results[k + 1:])
     assert g.last_stamp == pytest.approx(0.29)
+
+
+def test_stamp_gate_refuses_a_released_queue_as_late_and_follows_a_lasting_lag_after_late_resync_after():
+    g = StampGate(OdometryLimits())
+    for k in range(300):                                      # 3 s at 100 Hz, 30 ms uplink
+        assert g.check(0.01 * k, 0.01 * k + 0.03) == (None, False)
+    # a 4 s stall: the 400 samples measured meanwhile arrive within 0.25 s, then fresh ones again
+    released = [g.check(3.0 + 0.01 * k, 7.0 + 0.25 * k / 400) for k in range(400)]
+    # lag 4 s - 9.375 ms per sample: those more than late_tolerance above 30 ms are refused, and
+    # none of them becomes a baseline
+    n_late = sum(r == ("late", False) for r in released)
+    assert n_late == 392 and not any(r[1] for r in released)
+    assert all(r == (None, False) for r in released[n_late:])    # the tail, measured just before the release
+    assert g.check(7.3, 7.33) == (None, False)
+    # the uplink delay rises for good by 0.5 s: refused until late_resync_after, then the newest
+    # is the new baseline, and the next ones are fine
+    out = [g.check(7.31 + 0.01 * k, 7.84 + 0.01 * k) for k in range(150)]
+    k_resync = next(i for i, r in enumerate(out) if r[1])
+    assert out[k_resync][0] == "late" and 0.95 <= 0.01 * k_resync <= 1.05
+    assert all(r == ("late", False) for r in out[:k_resync]) and all(r == (None, False) for r in out[k_resync + 1:])
