@@ -7,11 +7,11 @@ from paced5g_msgs import modes
 MSG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "msg", "ControlStamped.msg")
 
 
-def _msg_constants():
+def _msg_constants(prefix="MODE_"):
     out = {}
     with open(MSG) as f:
         for line in f:
-            m = re.match(r"\s*uint8\s+(MODE_[A-Z_]+)\s*=\s*(\d+)", line)
+            m = re.match(r"\s*uint8\s+(%s[A-Z_]+)\s*=\s*(\d+)" % prefix, line)
             if m:
                 out[m.group(1)] = int(m.group(2))
     return out
@@ -30,18 +30,8 @@ def test_names_cover_every_mode_once():
     assert set(modes.SOLVED_MODES) == {modes.MODE_OPTIMAL, modes.MODE_UNCOMPENSATED}
 
 
-def _health_constants():
-    out = {}
-    with open(MSG) as f:
-        for line in f:
-            m = re.match(r"\s*uint8\s+(HEALTH_[A-Z_]+)\s*=\s*(\d+)", line)
-            if m:
-                out[m.group(1)] = int(m.group(2))
-    return out
-
-
 def test_every_health_of_the_msg_is_mirrored_with_its_value():
-    consts = _health_constants()
+    consts = _msg_constants("HEALTH_")
     assert len(consts) == 3
     mirrored = {k: getattr(modes, k) for k in dir(modes) if k.startswith("HEALTH_") and k != "HEALTH_NAMES"}
     assert mirrored == consts
