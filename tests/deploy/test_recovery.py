@@ -112,15 +112,6 @@ def edge(tmp_path):
         yield e
 
 
-def _alive(pid):
-    """Running (a zombie that roslaunch has not reaped yet is dead)."""
-    try:
-        with open("/proc/%d/stat" % pid) as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def _leaves(tree, prefix=""):
     out = {}
     for k, v in tree.items():
@@ -155,7 +146,7 @@ def test_a_restarted_master_gets_every_node_and_parameter_back_and_roslaunch_sur
     procs.wait_for(lambda: all("master_watch /%s: the master does not answer" % n in edge.log() for n in NODES),
                    30, "both watches noticing the master is gone")
     assert edge.pg.proc("roslaunch").poll() is None
-    assert all(_alive(before[n][1]) for n in NODES)
+    assert all(procs.alive(before[n][1]) for n in NODES)
 
     edge.pg.restart("roscore")  # what a supervisor does: roscore -p PORT, same environment
     procs.wait_for(lambda: edge.master_pid() is not None, 30, "the new master")
@@ -169,7 +160,7 @@ def test_a_restarted_master_gets_every_node_and_parameter_back_and_roslaunch_sur
     print("re-registered %.2f s after the new master answered" % took)
 
     for n in NODES:  # each left through its master_watch (EXIT_CODE) and was respawned by roslaunch
-        assert edge.node(n)[1] not in (None, before[n][1]) and not _alive(before[n][1])
+        assert edge.node(n)[1] not in (None, before[n][1]) and not procs.alive(before[n][1])
     log = edge.log()
     for n in NODES:
         assert re.search(r"process has died \[pid %d, exit code %d" % (before[n][1], EXIT_CODE), log), n

@@ -26,14 +26,6 @@ time.sleep(60)
 """
 
 
-def _alive(pid):
-    try:
-        with open("/proc/%d/stat" % pid) as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def test_stop_leaves_no_descendant_behind(tmp_path):
     pids = tmp_path / "pids"
     p = procs.start([sys.executable, "-c", TREE, str(pids)], dict(os.environ), str(tmp_path / "tree.log"))
@@ -42,7 +34,7 @@ def test_stop_leaves_no_descendant_behind(tmp_path):
     t0 = time.monotonic()
     procs.stop(p, timeouts=(2.0, 1.0, 1.0))
     assert time.monotonic() - t0 < 10.0
-    assert p.returncode is not None and not _alive(child) and not _alive(orphan)
+    assert p.returncode is not None and not procs.alive(child) and not procs.alive(orphan)
     procs.stop(p)  # stopping again is harmless
 
 

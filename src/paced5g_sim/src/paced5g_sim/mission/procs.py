@@ -70,7 +70,7 @@ def stop(proc, timeouts=STOP_TIMEOUTS):
     # its recorder still closes the bag): give the family time to finish, then kill what is left.
 
     def left():
-        return {p for p in family | _family(proc.pid, False) if _alive(p)}
+        return {p for p in family | _family(proc.pid, False) if alive(p)}
 
     wait_until(lambda: not left(), timeouts[0], 0.05)
     for pid in left():
@@ -265,6 +265,7 @@ def _family(pid, descendants=True):
     return ((_descendants(pid, table) if descendants else set()) | group) - {pid}
 
 
-def _alive(pid):
+def alive(pid):
+    """The process runs (a zombie its parent has not reaped yet is dead)."""
     fields = _stat(pid)
     return bool(fields) and fields[0] != "Z"
