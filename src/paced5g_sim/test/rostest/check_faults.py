@@ -73,6 +73,12 @@ class FaultTest(unittest.TestCase):
     def test_rms_during_the_delay_step(self):
         self._target("rms_during")
 
+    def test_the_delay_estimate_follows_the_step(self):
+        self._target("delay_follow")
+
+    def test_thrust_never_at_both_limits_during_the_step(self):
+        self._target("thrust")
+
 
 if __name__ == "__main__":
     rospy.init_node("check_faults")

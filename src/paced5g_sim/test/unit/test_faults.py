@@ -112,7 +112,40 @@ def test_recovery_deviation_and_rms_of_a_made_up_fault():
     t = dict((key, (name, met)) for key, name, _, met in E.targets("kill", m))
     assert t == {"floor": ("no floor contact", True), "deviation": ("deviation <= 50 cm", True),
                  "recovery": ("back within 10 cm in 5 s", True)}
-    assert E.targets("delay", m)[-1][0] == "rms_during" and E.targets("delay", m)[-1][3] is False   # 17 cm
+    delay = {key: met for key, _, _, met in E.targets("delay", m)}
+    assert delay["rms_during"] is False   # 17 cm
+    assert delay["delay_follow"] is False and delay["thrust"] is False   # neither /delay nor thrust recorded
+
+
+def _delay_series(lag_up, lag_down, t_on=10.0, t_off=13.0, t_end=20.0):
+    """Loop-backs at 30 Hz, the closed loop 67 ms then 330 ms on [t_on, t_off]; tau_hat a first-order
+    lag with the given time constants (up, down), starting once the new level's first sample is in."""
+    t = np.arange(0.0, t_end, 1.0 / 30)
+    new = np.where((t >= t_on + 0.33) & (t < t_off + 0.067), 0.33, 0.067)
+    hat, h, rows = 0.067, 0.067, []
+    for ti, x in zip(t, new):
+        tc = lag_up if x > 0.2 else lag_down
+        h += (x - h) * (1.0 - math.exp(-(1.0 / 30) / tc))
+        hat = h
+        rows.append((ti, x, hat))
+    return np.array(rows)
+
+
+def test_the_delay_follow_times_and_the_thrust_limits_of_a_made_up_step():
+    up, down = E.delay_follow(_delay_series(0.1, 0.1), 10.0, 13.0)
+    # within a quarter of the 263 ms step: ln(4) time constants after the first sample, +- a sample
+    assert up == pytest.approx(0.1 * math.log(4), abs=0.04) and down == pytest.approx(0.1 * math.log(4), abs=0.04)
+    up, down = E.delay_follow(_delay_series(0.1, 2.0), 10.0, 13.0)
+    assert up < 0.5 and down is None      # not settled within the 3 s looked at
+    assert E.delay_follow(_delay_series(0.1, 0.1)[:10], 10.0, 13.0) == (None, None)   # nothing of the step recorded
+    d = flight(lambda t: 0.0)
+    d.delay, d.thrust_limits = _delay_series(0.1, 0.1), (0.05, 0.56)
+    d.thrust = np.where((d.cmd_onboard > 11.0) & (d.cmd_onboard < 11.5), 0.56, 0.3)
+    m = E.evaluate(d, 4.0, 10.0, 19.99, fault_duration=3.0)
+    t = {key: met for key, _, _, met in E.targets("delay", m)}
+    assert t["delay_follow"] is True and t["thrust"] is True and m["thrust_both_limits"] is False
+    d.thrust[(d.cmd_onboard > 12.0) & (d.cmd_onboard < 12.2)] = 0.05       # and now at the lower one too
+    assert E.evaluate(d, 4.0, 10.0, 19.99, fault_duration=3.0)["thrust_both_limits"] is True
 
 
 def test_never_recovered_and_unknown_reference_are_said_so():

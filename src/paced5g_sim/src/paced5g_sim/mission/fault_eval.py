@@ -35,6 +35,7 @@ class Bounds:
     recover_tol: float = 0.10      # "recovered": the error stays below this ...
     recover_within: float = 5.0    # ... from this long after a kill
     max_rms_during: float = 0.05   # RMS during a delay step
+    max_delay_follow: float = 0.5  # tau_hat follows a delay step within this, both ways
     settle: float = 1.0            # the error must stay below recover_tol for this long before the end
 
 
@@ -49,6 +50,42 @@ class FlightData:
     refs: list                     # [(receipt time, stamp, dt, points (m, 3))] in receipt order
     modes: list = None             # [(time, "edge" | "failsafe:hold" | ...)]; None: not recorded
     cmd_onboard: np.ndarray = None  # receipt times of the onboard graph's cmd_stamped [s]
+    thrust: np.ndarray = None      # their thrust [N]
+    delay: np.ndarray = None       # /delay rows (edge arrival time [s], tau_new [s], tau_hat [s])
+    thrust_limits: tuple = None    # the NMPC's (thrust_min, thrust_max) [N]
+
+
+def delay_follow(delay, t_on, t_off):
+    """How long tau_hat takes to follow a step of the closed-loop delay applied on [t_on, t_off]
+    (edge times), up and back down: (up, down) [s] or None where it never does.
+
+    The levels are the median tau_new of the second before the step and of the step's second
+    half; a way is timed from the first loop-back that shows the new level (tau_new past the
+    midpoint: nothing can be learnt before it arrives) until tau_hat is within a quarter of the
+    step of the new level for good."""
+    if delay is None or not len(delay):
+        return None, None
+    t, new, hat = delay[:, 0], delay[:, 1], delay[:, 2]
+    before = new[(t >= t_on - 1.0) & (t < t_on)]
+    during = new[(t >= 0.5 * (t_on + t_off)) & (t <= t_off)]
+    if not len(before) or not len(during):
+        return None, None
+    lo, hi = float(np.median(before)), float(np.median(during))
+    mid, tol = 0.5 * (lo + hi), 0.25 * abs(hi - lo)
+
+    def follow(t0, t1, level, past):
+        w = (t >= t0) & (t <= t1)
+        seen = np.flatnonzero(w & past(new))
+        if not len(seen):
+            return None
+        first = t[seen[0]]
+        off = np.flatnonzero(w & (t >= first) & (np.abs(hat - level) > tol))
+        last = t[off[-1]] if len(off) else first
+        return float(last - first) if last < t1 - 0.2 else None
+
+    up = follow(t_on, t_off, hi, lambda x: (x - mid) * np.sign(hi - lo) > 0)
+    down = follow(t_off, t_off + 3.0, lo, lambda x: (x - mid) * np.sign(hi - lo) < 0)
+    return up, down
 
 
 def reference_at(refs, t):
@@ -148,6 +185,16 @@ def evaluate(data, t_start, t_fault, t_end, fault_duration=0.0, bounds=None):
     m["rms_during"] = _rms(err[(t >= t_fault) & (t <= t_fault + fault_duration) & known]) if fault_duration > 0 \
         else None
 
+    # a delay step: the estimate follows it, and the NMPC stays off its thrust limits
+    m["delay_follow_up"] = m["delay_follow_down"] = m["thrust_both_limits"] = None
+    if fault_duration > 0:
+        m["delay_follow_up"], m["delay_follow_down"] = delay_follow(data.delay, t_fault, t_fault + fault_duration)
+    if data.thrust is not None and data.thrust_limits is not None and len(data.thrust):
+        lo, hi = data.thrust_limits
+        w = (data.cmd_onboard >= t_fault) & (data.cmd_onboard <= t_fault + fault_duration + 1.0)
+        f = data.thrust[w]
+        m["thrust_both_limits"] = bool(len(f) and np.any(f <= lo + 1e-3) and np.any(f >= hi - 1e-3))
+
     # a failsafe landing: where it touched down against where it held
     m["landing"] = m["touchdown_speed"] = None
     if i is not None:
@@ -198,6 +245,13 @@ def targets(judged, m, bounds=None):
         rms = m.get("rms_during")
         out.append(("rms_during", "RMS during the step <= %.0f cm" % (100 * b.max_rms_during), _cm(rms),
                     rms is not None and rms <= b.max_rms_during))
+        up, down = m.get("delay_follow_up"), m.get("delay_follow_down")
+        out.append(("delay_follow", "tau_hat follows the step within %.1f s both ways" % b.max_delay_follow,
+                    "up %s, down %s" % tuple("never" if x is None else "%.2f s" % x for x in (up, down)),
+                    up is not None and down is not None and max(up, down) <= b.max_delay_follow))
+        both = m.get("thrust_both_limits")
+        out.append(("thrust", "thrust never at both limits during the step",
+                    "?" if both is None else ("at both" if both else "no"), both is False))
     return out
 
 
@@ -212,7 +266,7 @@ def load(run_dir):
     def stamp(s):
         return s.secs + 1e-9 * s.nsecs
 
-    gt, modes, cmd, has_mode = [], [], [], False
+    gt, modes, cmd, thrust, delay, has_mode = [], [], [], [], [], False
     with rosbag.Bag(os.path.join(run_dir, "onboard.bag")) as bag:
         has_mode = "/arbiter/mode" in bag.get_type_and_topic_info().topics
         for topic, msg, t in bag.read_messages(topics=["/sim/ground_truth", "/arbiter/mode", "/cmd_stamped"]):
@@ -226,10 +280,14 @@ def load(run_dir):
                 modes.append((t.to_sec(), msg.data))
             else:
                 cmd.append(t.to_sec())
+                thrust.append(msg.thrust)
     refs = []
     for path in sorted(glob.glob(os.path.join(run_dir, "edge*.bag"))):
         with rosbag.Bag(path) as bag:
-            for _, msg, t, hdr in bag.read_messages(topics=["/reference"], return_connection_header=True):
+            for topic, msg, t, hdr in bag.read_messages(topics=["/reference", "/delay"], return_connection_header=True):
+                if topic == "/delay":
+                    delay.append((stamp(msg.header.stamp), msg.tau_new, msg.tau_hat))
+                    continue
                 caller = hdr.get("callerid", b"")
                 if (caller.decode("utf-8", "replace") if isinstance(caller, bytes) else caller) != GENUINE_REFERENCE:
                     continue
@@ -238,4 +296,13 @@ def load(run_dir):
     refs.sort(key=lambda r: r[0])
     g = np.array(gt, dtype=float).reshape(-1, 8)
     return FlightData(t=g[:, 0], p=g[:, 1:4], v=g[:, 4:7], locked=g[:, 7] > 0.5, refs=refs,
-                      modes=sorted(modes) if has_mode else None, cmd_onboard=np.array(cmd, dtype=float))
+                      modes=sorted(modes) if has_mode else None, cmd_onboard=np.array(cmd, dtype=float),
+                      thrust=np.array(thrust, dtype=float), delay=np.array(sorted(delay), dtype=float).reshape(-1, 3),
+                      thrust_limits=_thrust_limits())
+
+
+def _thrust_limits():
+    from paced5g_control.config_files import shipped
+
+    n = shipped().nmpc
+    return n.thrust_min, n.thrust_max
