@@ -24,5 +24,5 @@ trajectory_generator:
   start_radius: 0.1   # at the start a drone this close to the first point horizontally (and not above it)
                       # takes off as ever; farther, it is flying (a restarted generator): rejoin the first point [m]
   odometry_max_age: 0.5  # uav/odometry older than this is no drone position [s]
-  volume_min: [-10.0, -10.0, -1.0]  # uav/odometry outside the box is dropped (counted) [m]
-  volume_max: [10.0, 10.0, 10.0]
+  odometry_wait: 3.0  # before the first uav/odometry publish nothing for up to this long (a respawn mid-flight) [s]
+  # which uav/odometry is sane (volume, speed, stamps): state_estimator.limits in estimator.yaml

@@ -29,7 +29,7 @@ FILES = {"uav_model": "model.yaml", "nmpc": "nmpc.yaml", "optimizer": "optimizer
          "state_estimator": "estimator.yaml", "trajectory_generator": "trajectory.yaml"}
 # The sections each node reads; its own is its private namespace "~", the others relative names.
 NODE_SECTIONS = {
-    "trajectory_generator": ("trajectory_generator", "nmpc"),
+    "trajectory_generator": ("trajectory_generator", "nmpc", "state_estimator"),  # its limits (odometry)
     "state_estimator": ("state_estimator", "nmpc", "uav_model"),   # nmpc: the input bounds (saturation)
     "optimizer": ("optimizer", "nmpc", "uav_model"),
     "mpc": ("mpc", "nmpc", "uav_model"),

@@ -449,17 +449,15 @@ class TrajectoryConfig(Params):
     ramp_time: float = 2.0           # then the shape's time rate rises from 0 to 1 over this [s]
     start_radius: float = 0.1        # a drone this close to the first point (horizontally, not above) takes off as ever [m]
     odometry_max_age: float = 0.5    # older uav/odometry is no drone position [s]
-    volume_min: tuple = (-10.0, -10.0, -1.0)   # odometry outside [volume_min, volume_max] is dropped [m]
-    volume_max: tuple = (10.0, 10.0, 10.0)
+    odometry_wait: float = 3.0       # publish nothing for up to this long before the first odometry [s]
+    # which odometry is sane: the state estimator's limits (OdometryLimits, state_estimator.limits)
 
     def check(self):
         s = self.SECTION
         _one_of(s, "shape", self.shape, SHAPES)
         _positive(s, self, ("radius", "pause_after", "rejoin_speed", "rejoin_accel", "odometry_max_age"))
-        _positive(s, self, ("extra_points", "hold", "speed", "ramp_time", "start_radius"), strict=False)
-        if not all(lo < hi for lo, hi in zip(self.volume_min, self.volume_max)):
-            raise ValueError("%s.volume_min must be below volume_max on every axis, got %r and %r"
-                             % (s, self.volume_min, self.volume_max))
+        _positive(s, self, ("extra_points", "hold", "speed", "ramp_time", "start_radius", "odometry_wait"),
+                  strict=False)
 
     def points(self, nmpc):
         """Points per published horizon - 1 (``sample_horizon``'s n): N + extra_points."""

@@ -18,11 +18,20 @@ freezes the same way, where the reference was at the last loop-back.
 Start: as before, the shape starts at ``start(t)`` (the node's first ``start_on`` message) with
 its take-off ``hold``, if the drone is unknown or within ``start_radius`` of the first point
 horizontally and not above it (on the floor below it, or there). Otherwise the drone is flying
-elsewhere (a restarted generator): the start is a rejoin to the shape's first point that skips
-the hold. Until it knows where the drone is (an odometry, or ``odometry_max_age`` after
-construction) the clock is not ``ready`` and the node publishes nothing, so a restarted
-generator never sends the far first point; before the start the reference rests at the first
-point, or where the drone was when it was first seen away from it.
+elsewhere (a restarted generator): the start is a rejoin to the point of the shape NEAREST the
+drone (:func:`nearest_tau`: one lap after the hold on a ``NEAREST_STEP`` grid), skipping the
+hold, then the rate ramp as after a pause. Until it knows where the drone is (an accepted
+odometry, or ``odometry_wait`` after construction: the respawned tunnel may take seconds; the
+mpc sends nothing without a reference and the onboard failsafe holds meanwhile) the clock is
+not ``ready`` and the node publishes nothing, so a restarted generator never sends a far point;
+before the start the reference rests at the first point, or where the drone was when it was
+first seen away from it.
+
+Odometry is "sane" by the state estimator's rules and ``limits`` (params.OdometryLimits, section
+``state_estimator.limits``): finite, :func:`odometry.limit_problem` (volume, speed), and with a
+stamp an :class:`odometry.StampGate` (late, future, out of order; each refusal counted), so the
+queue a stalled link releases at once is not taken for the drone's position: freshness by
+arrival alone would.
 
 ``pause: false`` is the old generator exactly: no pause, no rejoin, ready at once.
 
@@ -32,12 +41,38 @@ import math
 
 import numpy as np
 
-from paced5g_control.params import TrajectoryConfig, typed
-from paced5g_control.trajectory import make_shape
+from paced5g_control.odometry import OdometrySample, StampGate, limit_problem
+from paced5g_control.params import OdometryLimits, TrajectoryConfig, typed
+from paced5g_control.trajectory import Circle, FigureEight, Hold, Waypoints, make_shape
 
 IDLE, RUN, REJOIN, PAUSED = "idle", "run", "rejoin", "paused"
-COUNTERS = ("loopbacks", "odometry", "odometry_non_finite", "odometry_outside_volume", "loopback_non_finite",
-            "pauses", "rejoins", "start_rejoins")
+ODOMETRY_REFUSALS = ("non_finite", "outside_volume", "too_fast", "late", "future", "out_of_order")
+COUNTERS = (("loopbacks", "odometry") + tuple("odometry_" + r for r in ODOMETRY_REFUSALS)
+            + ("odometry_resyncs", "loopback_non_finite", "pauses", "rejoins", "start_rejoins"))
+NEAREST_STEP = 0.02   # shape-time grid of the nearest-point search at a restart [s]
+
+
+def lap(shape):
+    """(start, length) [s] of the shape time one lap covers after a take-off hold: 2 pi / w for
+    the circles and the eight, the listed duration for waypoints, 0 for a hover (or unknown)."""
+    start = 0.0
+    if isinstance(shape, Hold):
+        start, shape = shape.hold, shape.shape
+    if isinstance(shape, (Circle, FigureEight)) and shape.w > 0.0:
+        return start, 2.0 * math.pi / shape.w
+    if isinstance(shape, Waypoints):
+        return start, float(shape.t[-1])
+    return start, 0.0
+
+
+def nearest_tau(shape, position, step=NEAREST_STEP):
+    """The shape time of the shape's point nearest ``position`` [m] over one :func:`lap` (grid
+    ``step``; the earliest of equals), and that distance [m]."""
+    start, length = lap(shape)
+    taus = start + np.arange(0.0, length + step / 2, step) if length > 0.0 else np.array([start])
+    d = [float(np.linalg.norm(shape(tau)[0] - position)) for tau in taus]
+    i = int(np.argmin(d))
+    return float(taus[i]), d[i]
 
 
 class RejoinProfile:
@@ -96,8 +131,10 @@ class ReferenceClock:
     ``start``, ``on_loopback`` and ``tick`` return a short text when the phase changed (for the log).
     """
 
-    def __init__(self, cfg=None, shape=None, t=0.0):
+    def __init__(self, cfg=None, shape=None, t=0.0, limits=None):
         self.cfg = typed(TrajectoryConfig, cfg)
+        self.limits = typed(OdometryLimits, limits)   # the state estimator's (state_estimator.limits)
+        self._gate = StampGate(self.limits)
         self.shape = shape if shape is not None else make_shape(self.cfg)
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.phase = IDLE
@@ -110,18 +147,27 @@ class ReferenceClock:
         self._rejoin = None               # REJOIN: (t_j, RejoinProfile, tau target)
         self._frozen = None               # PAUSED: (position, tau)
         self.first_point = self.shape(0.0)[0]
-        self._volume = (np.asarray(self.cfg.volume_min, dtype=float), np.asarray(self.cfg.volume_max, dtype=float))
 
     # -- inputs -------------------------------------------------------------------------------
-    def on_odometry(self, t, position):
-        """An odometry position [m, world] that arrived at ``t``; non-finite or outside the
-        volume is dropped (counted)."""
+    def on_odometry(self, t, position, stamp=None, velocity=None):
+        """An odometry that arrived at ``t``: position [m, world], its ``stamp`` [s, the drone's
+        clock] and world ``velocity`` [m/s] if known. Refused (counted ``odometry_<reason>``):
+        non-finite, :func:`limit_problem` under ``limits``, a stamp the StampGate refuses (late,
+        future, out of order; its resync is accepted and counted ``odometry_resyncs``)."""
         p = np.asarray(position, dtype=float).reshape(3)
-        if not (math.isfinite(t) and np.all(np.isfinite(p))):
+        v = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float).reshape(3)
+        stamp_ok = stamp is None or math.isfinite(float(stamp))
+        if not (math.isfinite(t) and stamp_ok and np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
             self.counters["odometry_non_finite"] += 1
             return
-        if np.any(p < self._volume[0]) or np.any(p > self._volume[1]):
-            self.counters["odometry_outside_volume"] += 1
+        why = limit_problem(OdometrySample(stamp, p, v, 0.0, 0.0, 0.0, True), self.limits)
+        if why is None and stamp is not None:
+            why, resync = self._gate.check(stamp, t)
+            if resync:
+                self.counters["odometry_resyncs"] += 1
+                why = None
+        if why is not None:
+            self.counters["odometry_" + why] += 1
             return
         self.counters["odometry"] += 1
         self._odom = (float(t), p)
@@ -174,8 +220,8 @@ class ReferenceClock:
 
     # -- outputs ------------------------------------------------------------------------------
     def ready(self, t):
-        """Whether to publish: the drone's position is known, or odometry_max_age has passed."""
-        return (not self.cfg.pause) or self._odom is not None or t - self._created >= self.cfg.odometry_max_age
+        """Whether to publish: the drone's position is known, or odometry_wait has passed."""
+        return (not self.cfg.pause) or self._odom is not None or t - self._created >= self.cfg.odometry_wait
 
     def drone_position(self, t):
         """The latest sane odometry position if it arrived within odometry_max_age, else None."""
@@ -235,10 +281,11 @@ class ReferenceClock:
         if drone is None or self._near_first_point(drone):
             self.phase, self._run = RUN, (t, 0.0, 0.0)
             return "the shape's clock starts (hold %.1f s)" % self.cfg.hold
-        self._start_rejoin(t, drone, self.cfg.hold)
+        tau, _ = nearest_tau(self.shape, drone)
+        self._start_rejoin(t, drone, tau)
         self.counters["start_rejoins"] += 1
-        return ("the drone is flying %.2f m from the first point: rejoining it at bounded speed, then the shape "
-                "(no take-off hold)" % self._rejoin[1].length)
+        return ("the drone is flying away from the first point: rejoining the shape's nearest point (tau = %.2f s, "
+                "%.2f m) at bounded speed, then the shape (no take-off hold)" % (tau, self._rejoin[1].length))
 
     def _start_rejoin(self, t, p0, tau):
         line = RejoinProfile(p0, self.shape(tau)[0], self.cfg.rejoin_speed, self.cfg.rejoin_accel)

@@ -2,13 +2,22 @@
 bounded speed (paced5g_control.reference_clock). Outages are replayed as loop-back gaps at 30 Hz
 with the drone tracking the reference perfectly while the loop flies and held where the
 brief's failsafe leaves it during the gap."""
-import math
 
 import numpy as np
 import pytest
 
-from paced5g_control.params import TrajectoryConfig
-from paced5g_control.reference_clock import IDLE, PAUSED, REJOIN, RUN, ReferenceClock, RejoinProfile, rate_ramp
+from paced5g_control.params import OdometryLimits, TrajectoryConfig
+from paced5g_control.reference_clock import (
+    IDLE,
+    PAUSED,
+    REJOIN,
+    RUN,
+    ReferenceClock,
+    RejoinProfile,
+    lap,
+    nearest_tau,
+    rate_ramp,
+)
 from paced5g_control.trajectory import make_shape, sample_horizon
 
 DT, N = 1.0 / 30.0, 75          # nmpc.Ts, N + extra_points
@@ -198,39 +207,161 @@ def test_start_on_still_waits_for_its_message_and_an_empty_start_on_is_the_node_
     np.testing.assert_allclose(p, make_shape(TrajectoryConfig())(0.5)[0], atol=1e-12)
 
 
-def test_a_restarted_generator_rejoins_the_first_point_from_the_flying_drone():
-    """Respawned while the drone flies mid-circle: no jump to the far first point."""
-    cfg = TrajectoryConfig(hold=4.0)
-    drone = np.array([0.0, -1.0, 0.8])                  # the far side of the circle: 2 m away
+def restart(cfg, drone, odometry_from=0.2, duration=20.0, lag=0.02):
+    """A generator respawned at t = 0 while the drone hovers at ``drone`` (the onboard failsafe):
+    odometry every tick from ``odometry_from`` (the respawned tunnel), stamped ``lag`` before its
+    arrival on the drone's clock (offset 1000 s); the mpc's first command (start_on) one tick
+    after the first horizon, loop-backs from then on, the drone on the reference once flown."""
     ck = ReferenceClock(cfg, t=0.0)
-    assert not ck.ready(0.0)                            # publishes nothing before it knows
-    ck.on_loopback(0.01)                                # loop-backs and cmd_stamped already flow,
-    assert ck.start(0.02) is None                       # a start before the drone's position waits
-    ck.on_odometry(0.03, drone)
-    assert ck.ready(0.04)
-    ck.tick(0.04)
-    assert ck.phase == REJOIN and ck.counters["start_rejoins"] == 1
-    t_j, line, tau = ck._rejoin
-    np.testing.assert_allclose(ck.reference(0.04)[0], drone)
-    np.testing.assert_allclose(line.p1, ck.first_point)
-    assert tau == cfg.hold                              # the take-off hold is skipped
-    speeds, t = [], 0.04
-    while t < 0.04 + line.duration + cfg.ramp_time + 2.0:
-        ck.on_loopback(t)
-        ck.tick(t)
-        speeds.append(np.linalg.norm(ck.reference(t)[1]))
-        t += DT
-    assert max(speeds) <= max(cfg.rejoin_speed, SHAPE_SPEED) + 1e-9
-    assert line.duration == pytest.approx(2.0 / 0.3 + math.pi * 0.3 / (2 * 0.5), abs=1e-9)
-    assert ck.phase == RUN and speeds[-1] == pytest.approx(SHAPE_SPEED)
+    drone, recs, started = np.asarray(drone, dtype=float), [], None
+    for k in range(int(round(duration / DT))):
+        t = k * DT
+        if started is not None and t > started + RTT:
+            drone = ck.reference(t)[0]
+        if t >= odometry_from:
+            ck.on_odometry(t, drone, stamp=1000.0 + t - lag)
+        events = []
+        if started is None and recs and recs[-1]["ready"]:
+            started = t
+            events.append(ck.start(t))
+        if started is not None and t > started + RTT:
+            events.append(ck.on_loopback(t))
+        events.append(ck.tick(t))
+        ready = ck.ready(t)
+        P, V, A = ck.sample_horizon(t, DT, N) if ready else (None, None, None)
+        recs.append(dict(t=t, phase=ck.phase, event=any(events), P=P, V=V, A=A, ready=ready, drone=drone.copy()))
+    return ck, recs
 
 
-def test_without_odometry_a_start_waits_only_odometry_max_age():
+def reference_jump(recs):
+    """Largest step of the reference due now (points[0]) from the previous horizon's point for
+    this tick, over all ticks, events included (at an event the horizon's future changes)."""
+    pairs = [(a, b) for a, b in zip(recs, recs[1:]) if a["P"] is not None and b["P"] is not None]
+    return max(float(np.abs(a["P"][1] - b["P"][0]).max()) for a, b in pairs)
+
+
+@pytest.mark.parametrize("shape", ["fast_circle", "circle", "figure_eight"])
+def test_a_restarted_generator_rejoins_the_shape_where_the_drone_is(shape):
+    """Respawned while the drone flies on the far side of the shape: no jump to the first point
+    (the fault bench saw 108 and 151 cm): the rejoin goes to the shape's point nearest the drone."""
+    cfg = TrajectoryConfig(hold=4.0, shape=shape)
+    base = make_shape(cfg)
+    tau_drone = 4.0 + 0.55 * lap(base)[1] + 0.007        # past half a lap, off the search grid
+    drone = base(tau_drone)[0] + [0.0, 0.0, -0.03]        # a little below the shape
+    ck, recs = restart(cfg, drone, duration=12.0)
+    assert ck.counters["start_rejoins"] == 1 and ck.phase == RUN
+    first = next(r for r in recs if r["ready"])
+    np.testing.assert_allclose(first["P"][0], drone)      # the first horizon rests at the drone
+    assert not first["V"].any()
+    assert consecutive_jump(recs) < 1e-3                  # the horizons agree but at the rejoin start,
+    assert reference_jump(recs) < 1e-3                    # where the point due now does not step either
+    t_r, tau_r, ramp = ck._run
+    assert ramp == cfg.ramp_time
+    line = RejoinProfile(drone, base(tau_r)[0], cfg.rejoin_speed, cfg.rejoin_accel)
+    assert line.length < 0.04                             # a short line, not ~2 m to the first point
+    assert abs(tau_r - tau_drone) <= 0.011                # the nearest point on the 0.02 s grid
+    shape_speed = max(float(np.linalg.norm(base(tau)[1])) for tau in np.arange(4.0, 4.0 + lap(base)[1], 0.05))
+    assert peak_speed(recs) <= max(cfg.rejoin_speed, shape_speed) + 1e-9
+
+
+def test_nearest_tau_over_one_lap_of_each_shape():
+    for cfg in (TrajectoryConfig(), TrajectoryConfig(shape="circle", hold=2.0), TrajectoryConfig(shape="figure_eight"),
+                TrajectoryConfig(shape="waypoints", hold=1.0)):
+        shape = make_shape(cfg)
+        start, length = lap(shape)
+        assert start == cfg.hold and length > 0.0
+        for frac in (0.0, 0.3, 0.77):
+            found, d = nearest_tau(shape, shape(start + frac * length)[0])
+            assert d < 0.011 * 0.71 + 1e-9 and start <= found <= start + length   # <= 0.01 s at <= 0.71 m/s
+    hover = make_shape(TrajectoryConfig(shape="hover", hold=3.0))
+    assert lap(hover) == (3.0, 0.0) and nearest_tau(hover, [5.0, 5.0, 5.0])[0] == 3.0
+
+
+def test_without_odometry_a_start_waits_odometry_wait():
     ck = ReferenceClock(CFG, t=0.0)
     ck.start(0.1)
-    assert ck.phase == IDLE and not ck.ready(0.49)
-    ck.tick(0.5)
-    assert ck.ready(0.5) and ck.phase == RUN and ck._run[0] == 0.5
+    for t in (0.5, 1.0, 2.99):
+        ck.tick(t)
+        assert ck.phase == IDLE and not ck.ready(t)    # a respawned tunnel may take seconds
+    ck.tick(CFG.odometry_wait)
+    assert ck.ready(CFG.odometry_wait) and ck.phase == RUN and ck._run[0] == CFG.odometry_wait
+
+
+def test_odometry_arriving_late_after_a_restart_still_rejoins_where_the_drone_is():
+    """The edge's rosmaster restarted: the tunnel's odometry is back 2 s after the generator."""
+    cfg = TrajectoryConfig(hold=4.0)
+    drone = make_shape(cfg)(4.0 + 7.0)[0]                 # 3.5 rad round the fast circle: 1.97 m away
+    ck, recs = restart(cfg, drone, odometry_from=2.0, duration=10.0)
+    assert not any(r["ready"] for r in recs if r["t"] < 2.0 - 1e-9)
+    first = next(r for r in recs if r["ready"])
+    np.testing.assert_allclose(first["P"][0], drone)
+    assert ck.counters["start_rejoins"] == 1 and consecutive_jump(recs) < 1e-3 and reference_jump(recs) < 1e-3
+    assert np.linalg.norm(ck.shape(ck._run[1])[0] - drone) < 0.01
+
+
+@pytest.mark.parametrize("fresh", [False, True])
+def test_a_released_queue_of_old_odometry_is_not_the_drone_position(fresh):
+    """Link stalled 4 s (the drone descending 0.15 m/s under the failsafe), then its uplink queue
+    of 50 Hz odometry arrives in 0.25 s. A loop-back a third into the queue rejoins from the
+    frozen point (no fresh odometry); one after the queue and a fresh odometry, from that one.
+    By arrival time alone the queue's position of 2.7 s ago (0.2 m off) was the drone."""
+    ck = ReferenceClock(CFG, t=0.0)
+    ck.start(0.0)
+    for k in range(300):                                   # flying the shape, odometry every tick
+        t = k * DT
+        ck.on_odometry(t, ck.reference(t)[0], stamp=1000.0 + t - 0.02)
+        ck.on_loopback(t)
+        ck.tick(t)
+    t0 = 300 * DT
+    ck.tick(t0 + CFG.pause_after + 0.01)
+    assert ck.phase == PAUSED
+    frozen = ck.reference(t0)[0]
+    n = 200
+    queue = [(t0 + 4.02 + 0.25 * i / n, frozen - [0.0, 0.0, 0.15 * 4.0 * i / n], 1000.0 + t0 + 4.0 * i / n)
+             for i in range(n)]                            # (arrival, position, stamp)
+    accepted = ck.counters["odometry"]
+    upto = n if fresh else n // 3
+    for arrival, p, stamp in queue[:upto]:
+        ck.on_odometry(arrival, p, stamp=stamp)
+    if fresh:
+        assert ck.counters["odometry_late"] >= 0.95 * n    # only the last 0.3 s of the queue is fresh
+        t_fresh = queue[-1][0] + 0.02
+        below = frozen - [0.0, 0.0, 0.6]
+        ck.on_odometry(t_fresh, below, stamp=1000.0 + t_fresh - 0.02)
+        ck.on_loopback(t_fresh + 0.01)
+        np.testing.assert_allclose(ck._rejoin[1].p0, below, atol=1e-12)
+    else:
+        assert ck.counters["odometry_late"] == upto and ck.counters["odometry"] == accepted
+        assert ck.drone_position(queue[upto][0]) is None  # nothing fresh: the queue refreshed nothing
+        ck.on_loopback(queue[upto][0])
+        np.testing.assert_allclose(ck._rejoin[1].p0, frozen, atol=1e-12)
+        assert np.linalg.norm(queue[upto - 1][1] - frozen) > 0.19   # what arrival time alone took
+    assert ck.phase == REJOIN and ck.counters["odometry_resyncs"] == 0
+
+
+def test_odometry_stamps_are_gated_and_the_limits_are_the_estimators():
+    tight = OdometryLimits(volume_min=(-1.0, -1.0, 0.0), volume_max=(1.0, 1.0, 2.0), max_speed=2.0)
+    ck = ReferenceClock(CFG, t=0.0, limits=tight)
+    ck.on_odometry(0.0, [0.0, 0.0, 3.0], stamp=0.0)                      # outside this volume
+    ck.on_odometry(0.0, [0.0, 0.0, 1.0], stamp=0.0, velocity=[3.0, 0.0, 0.0])   # too fast
+    ck.on_odometry(0.0, [0.0, 0.0, 1.0], stamp=float("nan"))
+    assert ck.drone_position(0.0) is None and not ck.ready(0.0)
+    ck.on_odometry(1.0, [0.0, 0.0, 1.0], stamp=0.98)
+    ck.on_odometry(1.1, [0.1, 0.0, 1.0], stamp=0.98)                     # not after the last one
+    ck.on_odometry(1.2, [0.2, 0.0, 1.0], stamp=1.5)                      # its lag 0.32 s below the others'
+    ck.on_odometry(2.0, [0.3, 0.0, 1.0], stamp=1.0)                      # 1 s old on arrival
+    c = ck.counters
+    assert (c["odometry_outside_volume"], c["odometry_too_fast"], c["odometry_non_finite"], c["odometry_out_of_order"],
+            c["odometry_future"], c["odometry_late"], c["odometry"]) == (1, 1, 1, 1, 1, 1, 1)
+    np.testing.assert_allclose(ck.drone_position(1.4), [0.0, 0.0, 1.0])
+    t = 2.0                 # no lock-out: a lasting step of the lag is taken after late_resync_after
+    while t < 3.5:
+        t += 0.02
+        ck.on_odometry(t, [0.4, 0.0, 1.0], stamp=t - 0.8)
+    assert c["odometry_resyncs"] == 1
+    np.testing.assert_allclose(ck.drone_position(t), [0.4, 0.0, 1.0])
+    ck.on_odometry(t + 0.1, [0.5, 0.0, 1.0])                            # no stamp: the values only
+    np.testing.assert_allclose(ck.drone_position(t + 0.1), [0.5, 0.0, 1.0])
 
 
 def test_when_no_loopback_returns_the_reference_stays_frozen():
@@ -301,7 +432,7 @@ def test_rate_ramp_integrates_its_rate():
 
 
 @pytest.mark.parametrize("bad", [{"pause_after": 0.0}, {"rejoin_speed": -1.0}, {"rejoin_accel": 0.0},
-                                 {"ramp_time": -0.1}, {"volume_min": [0, 0, 5], "volume_max": [1, 1, 1]}])
+                                 {"ramp_time": -0.1}, {"odometry_wait": -1.0}, {"volume_min": [0, 0, 0]}])
 def test_bad_pause_settings_are_a_clear_error(bad):
     with pytest.raises(ValueError, match="trajectory_generator"):
         TrajectoryConfig.from_dict(bad)
