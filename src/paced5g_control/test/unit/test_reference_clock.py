@@ -52,11 +52,16 @@ def replay(cfg, outages=(), drone_in_outage=None, t_start=0.5, duration=30.0, dr
             events.append(ck.start(t))
         if t > t_start + RTT and not gap and ck.phase != IDLE:
             events.append(ck.on_loopback(t))
-        events.append(ck.tick(t))
-        ready = ck.ready(t)
-        P, V, A = ck.sample_horizon(t, DT, N) if ready else (None, None, None)
-        recs.append(dict(t=t, phase=ck.phase, event=any(events), P=P, V=V, A=A, ready=ready, drone=drone.copy()))
+        _record(ck, t, events, drone, recs)
     return ck, recs
+
+
+def _record(ck, t, events, drone, recs):
+    """Tick the clock at ``t`` and keep what it publishes (no horizon before it is ready)."""
+    events.append(ck.tick(t))
+    ready = ck.ready(t)
+    P, V, A = ck.sample_horizon(t, DT, N) if ready else (None, None, None)
+    recs.append(dict(t=t, phase=ck.phase, event=any(events), P=P, V=V, A=A, ready=ready, drone=drone.copy()))
 
 
 def consecutive_jump(recs):
@@ -226,10 +231,7 @@ def restart(cfg, drone, odometry_from=0.2, duration=20.0, lag=0.02):
             events.append(ck.start(t))
         if started is not None and t > started + RTT:
             events.append(ck.on_loopback(t))
-        events.append(ck.tick(t))
-        ready = ck.ready(t)
-        P, V, A = ck.sample_horizon(t, DT, N) if ready else (None, None, None)
-        recs.append(dict(t=t, phase=ck.phase, event=any(events), P=P, V=V, A=A, ready=ready, drone=drone.copy()))
+        _record(ck, t, events, drone, recs)
     return ck, recs
 
 
