@@ -35,7 +35,7 @@ udp_tunnel:
     brake_gain: 3.0           # [1/s] brake first: a = -brake_gain v (horizontal, tilt <= max_tilt) ...
     brake_speed: 0.05         # [m/s] ... until slower than this ...
     brake_time: 1.5           # [s] ... or for this long; the hold point is where it ended
-    hold_time: 2.0            # [s] hover at the hold point, then descend
+    hold_time: 5.0            # [s] hover at the hold point, then descend: outlasts a respawn (~1-3 s) or a short outage
     descent_rate: 0.3         # [m/s]
     floor: 0.0                # [m]
     cut_height: 0.05          # [m] above the floor: motors off

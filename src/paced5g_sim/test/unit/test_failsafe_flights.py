@@ -9,7 +9,7 @@ import pytest
 from paced5g_control import model, params
 from paced5g_msgs import crazyflie_cmd as cf
 from paced5g_sim.closed_loop import SimPlant
-from paced5g_tunnel.failsafe import BLIND, BRAKE, CUT, DESCEND, HOLD
+from paced5g_tunnel.failsafe import BLIND, BRAKE, CUT, DESCEND, HOLD, FailsafeParams
 from paced5g_tunnel.onboard import EDGE, FAILSAFE, CommandArbiter
 
 
@@ -64,7 +64,7 @@ def hold_overshoot(log):
 
 @pytest.mark.parametrize("mass, v0", [(0.027, (0.0, 0.0, 0.0)), (0.031, (0.0, 0.0, 0.0)), (0.027, (0.6, 0.4, 0.0))])
 def test_link_loss_brakes_holds_then_lands_and_cuts_at_the_floor(mass, v0):
-    log, command_times = fly(mass=mass, v0=v0)
+    log, command_times = fly(mass=mass, v0=v0, t_end=13.0)
     engage = next(r for r in log if r[2] == FAILSAFE)
     silent = engage[0] - command_times[-1]
     assert 0.25 <= silent <= 0.25 + 0.02 + 0.004                # timeout, then the next 50 Hz tick
@@ -75,7 +75,8 @@ def test_link_loss_brakes_holds_then_lands_and_cuts_at_the_floor(mass, v0):
     assert np.linalg.norm(hp - p0) < (0.25 if v0[0] else 0.01)  # 0.72 m/s: stopped within 25 cm
     assert hold_overshoot(log) < 0.05                           # no swing back through the point
     assert abs(hold[-1][1][2] - p0[2]) < 0.05                   # no sink even with a 15 % heavier drone
-    assert 1.95 <= hold[-1][0] - hold[0][0] <= 2.05
+    hold_time = FailsafeParams().hold_time
+    assert hold_time - 0.05 <= hold[-1][0] - hold[0][0] <= hold_time + 0.05
     desc = phases(log, DESCEND)
     rate = (desc[0][1][2] - desc[-1][1][2]) / (desc[-1][0] - desc[0][0])
     assert rate == pytest.approx(0.3, abs=0.04)
@@ -87,7 +88,7 @@ def test_link_loss_brakes_holds_then_lands_and_cuts_at_the_floor(mass, v0):
 
 
 def test_commands_resuming_mid_descent_hand_back_to_the_edge():
-    log, _ = fly(resume=5.0, t_end=6.0)
+    log, _ = fly(resume=5.0, t_end=6.0, hold_time=2.0)
     assert any(r[3] == DESCEND for r in log if r[0] < 5.0)
     after = [r for r in log if r[0] > 5.0 + 0.002]
     assert all(r[2] == EDGE and r[3] is None for r in after)

@@ -47,7 +47,7 @@ class FailsafeParams(Params):
     brake_gain: float = 3.0      # [1/s] BRAKE: a = -brake_gain v (horizontal)
     brake_speed: float = 0.05    # [m/s] BRAKE ends below this horizontal speed ...
     brake_time: float = 1.5      # [s] ... or after this long
-    hold_time: float = 2.0       # [s] hovering at the hold point before the descent
+    hold_time: float = 5.0       # [s] hovering at the hold point before the descent (longer than a respawn or a short outage)
     descent_rate: float = 0.3    # [m/s]
     floor: float = 0.0           # world z of the floor [m]
     cut_height: float = 0.05     # motors off this far above the floor [m]

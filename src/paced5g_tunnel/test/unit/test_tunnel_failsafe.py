@@ -134,7 +134,7 @@ def test_brake_decelerates_along_minus_v_with_bounded_tilt_and_holds_altitude():
 
 
 def test_the_brake_ends_below_brake_speed_and_the_hold_point_is_where_it_ended():
-    fs = LinkLossFailsafe(FailsafeParams(brake_speed=0.05))
+    fs = LinkLossFailsafe(FailsafeParams(brake_speed=0.05, hold_time=2.0))
     fs.update_odometry(0.0, (0.0, 0.0, 1.0), (0.5, 0.0, 0.0))
     fs.engage(0.0)
     fs.update_odometry(0.4, (0.2, 0.01, 1.02), (0.06, 0.0, 0.0))
