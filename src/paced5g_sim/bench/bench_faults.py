@@ -85,7 +85,7 @@ def table(results):
         if m["reference_jumps"]:
             notes.append("the reference jumped " + ", ".join("%.0f cm at %+.1f s" % (100 * j, t)
                                                          for t, j in m["reference_jumps"][:4]))
-        if m.get("delay_follow_up") is not None or m.get("delay_follow_down") is not None:
+        if res.get("judged") == "delay":
             notes.append("tau_hat followed the step in %s up, %s down" % tuple(
                 "never" if x is None else "%.2f s" % x for x in (m.get("delay_follow_up"), m.get("delay_follow_down"))))
         if m.get("thrust_both_limits") is not None and res.get("judged") == "delay":
