@@ -141,7 +141,7 @@ class EdgeController:
         out = self.core.finish(res)
         if out.u is None:
             return None
-        self.estimator.on_command(out.seq, t, out.u, self.nmpc.Ts)   # what the pod's cmd_stamped tells the estimator
+        self.estimator.on_command(out.seq, t, out.u, self.nmpc.Ts, health=out.health)   # the pod's cmd_stamped
         return Command(out.u, out.mode, out.seq, t, out.health)
 
     # --- what happened ----------------------------------------------------------------------------

@@ -77,8 +77,7 @@ def limit_problem(sample, limits):
 def inside_volume(position, limits):
     """True when ``position`` (3,) [m] lies in the flight volume of ``limits`` (finite too)."""
     p = np.asarray(position, dtype=float)
-    return bool(np.all(np.isfinite(p)) and np.all(p >= np.asarray(limits.volume_min))
-                and np.all(p <= np.asarray(limits.volume_max)))
+    return bool(np.all(np.isfinite(p)) and np.all(p >= limits.volume_min) and np.all(p <= limits.volume_max))
 
 
 def state_vector(sample):
@@ -150,8 +149,9 @@ class StampGate:
         if offset is not None and stamp - offset > arrival + lim.future_tolerance:
             return "future"
         lags = self._lags
-        while lags and lags[0][0] < arrival - lim.jump_window:
-            lags.popleft()
+        while len(lags) > 1 and lags[0][0] < arrival - lim.jump_window:
+            lags.popleft()                  # expire, but never the last minimum: after a stall longer
+                                            # than the window the released queue is still late
         if lags and arrival - stamp < lags[0][1] - lim.jump_tolerance:
             return "future"
         if lags and arrival - stamp > lags[0][1] + lim.late_tolerance:

@@ -123,3 +123,15 @@ def test_stamp_gate_refuses_a_released_queue_as_late_and_follows_a_lasting_lag_a
     k_resync = next(i for i, r in enumerate(out) if r[1])
     assert out[k_resync][0] == "late" and 0.95 <= 0.01 * k_resync <= 1.05
     assert all(r == ("late", False) for r in out[:k_resync]) and all(r == (None, False) for r in out[k_resync + 1:])
+
+
+def test_a_stall_longer_than_the_window_still_refuses_its_released_queue():
+    """The window's last minimum never expires by time alone: after 12 s of silence (longer than
+    jump_window) the released queue must not become the baseline sample by sample."""
+    g = StampGate(OdometryLimits())
+    for k in range(300):
+        assert g.check(0.01 * k, 0.01 * k + 0.03) == (None, False)
+    released = [g.check(3.0 + 0.01 * k, 15.0 + 0.3 * k / 1200) for k in range(1200)]
+    n_late = sum(r[0] == "late" for r in released)
+    assert n_late >= 1150 and not any(r[1] for r in released[:n_late])
+    assert all(r == (None, False) for r in released[n_late:])

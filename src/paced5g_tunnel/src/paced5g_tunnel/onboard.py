@@ -62,12 +62,15 @@ class CommandArbiter:
         """An edge command arrived at ``now`` (monotonic [s]): its cmd_vel fields, or None if it is
         refused (``last_refusal`` says why). ``stamp`` (edge clock) and ``onboard_clock`` (the
         drone's clock at receipt) [s] and ``seq`` feed the freshness check (skipped without them)."""
-        self.last_refusal = reason = self._refusal(thrust, roll, pitch, yaw_rate, now, health, seq, stamp,
-                                                   onboard_clock)
+        try:
+            fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
+            reason = self._refusal(now, health, seq, stamp, onboard_clock)
+        except (ValueError, TypeError):
+            fields, reason = None, NON_FINITE
+        self.last_refusal = reason
         if reason is not None:
             self.refusals[reason] += 1
             return None
-        fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
         if seq is not None and stamp is not None:
             self.freshness.flown(seq, stamp)
         self.commands += 1
@@ -78,11 +81,8 @@ class CommandArbiter:
         self.mode = EDGE
         return fields
 
-    def _refusal(self, thrust, roll, pitch, yaw_rate, now, health, seq, stamp, onboard_clock):
-        try:
-            crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
-        except (ValueError, TypeError):
-            return NON_FINITE
+    def _refusal(self, now, health, seq, stamp, onboard_clock):
+        """Why a command with finite fields is not flown, or None."""
         if seq is not None and stamp is not None and onboard_clock is not None:
             verdict = self.freshness.check(now, onboard_clock, stamp, seq)
             if verdict is not None:
