@@ -28,8 +28,6 @@ MIN_SAMPLES = 3       # samples before the first estimate (a median of 3 outvote
 MIN_CANDIDATES = 5    # the median is taken over at least this many of the fastest samples
 REASONS = ("no_onboard_stamp", "non_finite", "negative_rtt")
 
-_Sample = collections.namedtuple("_Sample", "arrival offset rtt")
-
 
 class ClockOffsetEstimator:
     """Median of the fastest loop-backs' NTP offsets over a sliding window (module docstring)."""
@@ -47,13 +45,16 @@ class ClockOffsetEstimator:
         self.changes = 0        # times the estimate moved by more than its error
         self.last_change = None  # (offset before, offset after) of the latest change
         self.restarts = 0
-        self._window = collections.deque()
+        self._window = collections.deque()   # arrivals [s edge]; _offsets and _rtts in step with it
+        self._offsets = collections.deque()
+        self._rtts = collections.deque()
         self._reported = None   # the estimate the latest change was measured from
 
     def restart(self):
         """Forget every sample (the odometry contradicted the estimate): unsynced until
         MIN_SAMPLES new ones arrived."""
-        self._window.clear()
+        for q in (self._window, self._offsets, self._rtts):
+            q.clear()
         self.synced = False
         self.restarts += 1
 
@@ -73,16 +74,21 @@ class ClockOffsetEstimator:
             return reason
         self.samples += 1
         w = self._window
-        w.append(_Sample(t4, t2 - 0.5 * (t1 + t4), t4 - t1))
-        while w and w[0].arrival < t4 - self.window:
+        w.append(t4)
+        self._offsets.append(t2 - 0.5 * (t1 + t4))
+        self._rtts.append(t4 - t1)
+        while w and w[0] < t4 - self.window:
             w.popleft()
+            self._offsets.popleft()
+            self._rtts.popleft()
         if len(w) >= MIN_SAMPLES:     # after a restart: MIN_SAMPLES new ones (the window was cleared)
             self._estimate()
         return None
 
     def _estimate(self):
-        rtt = np.array([s.rtt for s in self._window])
-        off = np.array([s.offset for s in self._window])
+        n_w = len(self._window)
+        rtt = np.fromiter(self._rtts, dtype=float, count=n_w)
+        off = np.fromiter(self._offsets, dtype=float, count=n_w)
         order = np.argsort(rtt, kind="stable")
         fastest = float(rtt[order[0]])
         n = max(int(np.count_nonzero(rtt <= fastest + self.rtt_margin)), min(MIN_CANDIDATES, len(order)))

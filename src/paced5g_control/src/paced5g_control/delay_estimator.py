@@ -136,12 +136,15 @@ class DelayEstimator:
         recent.append(tau_new)
         if self._n == 0 or len(recent) < recent.maxlen:
             return False        # nothing to change from yet: the first sample starts the estimate
+        offs = [x - self.tau_hat for x in recent]
+        floor = self.change_floor
+        if not (all(o > floor for o in offs) or all(o < -floor for o in offs)):
+            return False        # the threshold is never below the floor: no need for sigma
         # sigma of the samples since the last change only: that change's own samples (a queue
         # draining: a ramp) say nothing about the jitter; until there are enough, the floor
         n = min(self._since_change, len(self._reference))
         sigma = self._sigma(list(self._reference)[-n:])[0] if n >= max(3, self.outlier_min_samples) else 0.0
-        threshold = max(self.change_k * sigma, self.change_floor)
-        offs = [x - self.tau_hat for x in recent]
+        threshold = max(self.change_k * sigma, floor)
         if not (all(o > threshold for o in offs) or all(o < -threshold for o in offs)):
             return False
         values = list(recent)
