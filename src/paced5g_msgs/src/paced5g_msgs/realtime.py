@@ -11,6 +11,8 @@ Parameters: the mapping ``realtime`` read by relative name (like ``master_watch`
   (the mpc's step loop and its optimizer-call worker, the optimizer's service thread, the
   estimator's and tunnel's receive threads) and never a busy loop: every one of them blocks
   between messages, so the kernel's RT throttling (95 % of each second) is never reached.
+  A thread started by a promoted one inherits its class (the pthreads default): promote a thread
+  after it has started the threads that must stay at normal priority.
 - ``gc_freeze``: after start-up, :func:`freeze_gc` collects once, moves every object that exists
   then into the permanent generation (``gc.freeze``, Python >= 3.7) and raises the first
   generation's threshold, so the collector that runs during flight walks only the few young
