@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Every test: linters, ROS-free unit tests (system Python and Python 3.8), rostest integration
 # tests. Does its own set-up. Exits non-zero on any failure and when no test ran.
-# Usage: scripts/run_tests.sh [--unit]   (--unit: skip the rostest integration tests)
+# Usage: scripts/run_tests.sh [--unit]   (--unit: skip the rostest integration tests and the
+#   fresh-machine check; PACED5G_FRESH_MACHINE=0 skips only the latter)
 set -uo pipefail
 . "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-"$PACED5G_ROOT/scripts/setup.sh" || exit 1
+"$PACED5G_ROOT/scripts/setup.sh" --tests || exit 1
 set +u; . "$PACED5G_ROOT/scripts/env.sh"; set -u
 cd "$PACED5G_ROOT"
 
@@ -60,6 +61,13 @@ if [ "${1:-}" != "--unit" ]; then
     done
   fi
   mkdir -p "$RESULTS/rostest" && cp -r "$PACED5G_BUILD/test_results/." "$RESULTS/rostest/" 2>/dev/null
+fi
+
+if [ "${1:-}" != "--unit" ] && [ "${PACED5G_FRESH_MACHINE:-1}" != 0 ]; then
+  # a bare Debian 12 in a chroot: set-up, the unit tests and one rostest (issue #18; skips itself
+  # where no chroot can be made, and says why)
+  step "fresh machine (scripts/fresh_machine.sh)"
+  bash scripts/fresh_machine.sh --results "$RESULTS/fresh_machine" || fail "fresh machine (see $RESULTS/fresh_machine)"
 fi
 
 step "summary"

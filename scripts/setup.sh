@@ -1,41 +1,48 @@
 #!/usr/bin/env bash
 # Idempotent set-up: apt packages, the venv, catkin_make. A second run skips what is done.
-# Usage: scripts/setup.sh            (then: source scripts/env.sh)
+# Usage: scripts/setup.sh [--tests]   (then: source scripts/env.sh)
+#   --tests: also the test command's optional tools (the fresh-machine check's mmdebstrap)
 set -euo pipefail
 . "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
-SUDO=""
-[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+. "$PACED5G_ROOT/scripts/packages.sh"
 
-if [ -f /opt/ros/noetic/setup.bash ]; then
-  # Ubuntu 20.04 with ROS Noetic from packages.ros.org
-  APT_PKGS="python3-venv python3-pip python3-pytest python3-yaml python3-numpy python3-matplotlib
-    python3-cryptography python3-hypothesis python3-catkin-lint ros-noetic-ros-base
-    ros-noetic-rostest ros-noetic-rosbag ros-noetic-nav-msgs ros-noetic-geometry-msgs
-    ros-noetic-std-msgs ros-noetic-diagnostic-msgs ros-noetic-message-generation ros-noetic-message-runtime
-    python3-rosdep iproute2"
-else
-  # Debian 12: Debian's own ROS 1 packages (ros_comm 1.15, the Noetic line), under /usr
-  APT_PKGS="python3-venv python3-pytest python3-yaml python3-numpy python3-matplotlib
-    python3-cryptography python3-hypothesis catkin catkin-lint ros-core-dev ros-base-python-dev
-    ros-message-generation ros-message-runtime python3-rospy python3-rostest python3-rosbag
-    python3-roslaunch python3-rosmaster python3-rosnode python3-rostopic python3-rosservice
-    rosout python3-std-msgs python3-geometry-msgs python3-nav-msgs python3-sensor-msgs
-    libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev python3-genpy python3-genmsg python3-rosdep2
-    python3-diagnostic-msgs iproute2"
-fi
-
-missing=""
-for p in $APT_PKGS; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+tests=0
+for arg in "$@"; do
+  case "$arg" in
+    --tests) tests=1 ;;   # also what the test command's fresh-machine check uses (optional)
+    *) echo "usage: scripts/setup.sh [--tests]" >&2; exit 2 ;;
+  esac
 done
+
+branch="$(p5_branch)"
+case "$branch" in
+  debian12|noetic) ;;
+  *) p5_msg "unsupported system (${branch#unsupported:}): Debian 12 or Ubuntu 20.04 with ROS Noetic"; exit 1 ;;
+esac
+command -v dpkg-query >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 \
+  || { p5_msg "no dpkg-query/apt-get: this is not a Debian or Ubuntu system"; exit 1; }
+pkgs_var="P5_APT_$branch"; tools_var="P5_TOOLS_$branch"; tests_var="P5_APT_TESTS_$branch"
+# shellcheck disable=SC2086  # the lists are words
+missing="$(p5_missing_packages ${!pkgs_var})"
 if [ -n "$missing" ]; then
-  log "apt: installing$missing"
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing
+  log "apt: installing $missing"
+  # shellcheck disable=SC2086
+  p5_apt_install $missing || exit 1
 else
-  log "apt: all packages present"
+  log "apt: all packages present ($branch)"
 fi
+if [ "$tests" = 1 ]; then
+  # shellcheck disable=SC2086
+  missing="$(p5_missing_packages ${!tests_var})"
+  if [ -n "$missing" ]; then
+    log "apt (tests): installing $missing"
+    # shellcheck disable=SC2086
+    p5_apt_install $missing || log "apt (tests): $missing not installed: the fresh-machine check will skip itself"
+  fi
+fi
+# shellcheck disable=SC2086
+p5_require_tools ${!tools_var} || exit 1
 
 # The venv sees the system's ROS modules; PyPI packages go into it (docs/sources.md#ros-on-debian: the machine's
 # default python3 may be a pyenv one that cannot import rospy).
@@ -48,16 +55,22 @@ req_sum="$(sha256sum "$PACED5G_ROOT/requirements.txt" | cut -d' ' -f1)"
 if [ "$(cat "$PACED5G_VENV/.requirements.sha256" 2>/dev/null)" != "$req_sum" ]; then
   log "venv: installing requirements.txt"
   "$PACED5G_VENV/bin/pip" install -q --disable-pip-version-check -r "$PACED5G_ROOT/requirements.txt" \
-    >"$PACED5G_STATE/pip.log" 2>&1 || { cat "$PACED5G_STATE/pip.log"; exit 1; }
+    >"$PACED5G_STATE/pip.log" 2>&1 || { cat "$PACED5G_STATE/pip.log"
+      p5_msg "pip could not install requirements.txt (above: why). No network? Behind a TLS-inspecting proxy, pip needs its CA: PIP_CERT=/etc/ssl/certs/ca-certificates.crt"
+      exit 1; }
   echo "$req_sum" > "$PACED5G_VENV/.requirements.sha256"
 else
   log "venv: requirements up to date"
 fi
 
-# catkin_make is incremental; skip even its configure step when no file under src/ changed.
+# catkin_make is incremental; skip even its configure step when no file under src/ changed and
+# none came or went (the stamp holds the list's hash). Python's bytecode caches, written there by
+# any import, do not count, nor do the directories whose times they change.
 stamp="$PACED5G_BUILD/.paced5g-build.stamp"
-if [ -f "$stamp" ] && [ -f "$PACED5G_DEVEL/setup.bash" ] \
-   && [ -z "$(find "$PACED5G_ROOT/src" "$PACED5G_ROOT/scripts/setup.sh" -newer "$stamp" -print -quit)" ]; then
+src_files() { find "$PACED5G_ROOT/src" -name __pycache__ -prune -o ! -type d "$@" -print; }
+src_list="$(src_files | sort | sha256sum | cut -d' ' -f1)"
+if [ -f "$stamp" ] && [ -f "$PACED5G_DEVEL/setup.bash" ] && [ "$(cat "$stamp")" = "$src_list" ] \
+   && [ ! "$PACED5G_ROOT/scripts/setup.sh" -nt "$stamp" ] && [ -z "$(src_files -newer "$stamp" | head -1)" ]; then
   log "catkin: nothing changed since the last build"
 else
   log "catkin: building"
@@ -88,7 +101,7 @@ else
     grep -q "$PACED5G_DEVEL/lib/python3/dist-packages" "$PACED5G_BUILD/catkin_generated/setup_cached.sh" \
       || { echo "catkin: devel Python path missing from the cached test environment" >&2; exit 1; }
   )
-  touch "$stamp"
+  src_files | sort | sha256sum | cut -d' ' -f1 > "$stamp"   # after the build: catkin adds src/CMakeLists.txt
 fi
 # The optimizer's generated solver, compiled once (a minute of gcc at most) so that no node
 # start and no test pays for it; a hit takes a fraction of a second.
