@@ -8,16 +8,23 @@ fallback commands sent), closed-loop RMS tracking error, the true closest approa
 and the worst true penetration of the safety sphere r_s + r_d, the worst penetration the
 solver itself predicted, and the excess over the input and rate bounds; then the targets.
 
-    python src/paced5g_sim/bench/bench_solvers.py [--solvers panoc,ipopt,rti_hpipm] [--duration 20]
+    python src/paced5g_sim/bench/bench_solvers.py [--solvers panoc,ipopt,rti_hpipm] [--duration 20] [--acados]
 
 IPOPT and the RTI use generated, compiled code (cached: the first run compiles for ~1 min);
-PANOC is interpreted (see paced5g_control.solvers).
+PANOC is interpreted (see paced5g_control.solvers). ``--acados`` adds acados' SQP-RTI + HPIPM
+on the same problem and loop (acados_anchor.py, in a worker process of its own) when acados
+is importable, e.g. ``PYTHONPATH=/tmp/acados-venv/site`` after ``pip install --no-deps
+--target /tmp/acados-venv/site comma-deps-acados && rm -r /tmp/acados-venv/site/casadi``;
+without it the column is skipped with the reason. acados is not a dependency of the project.
 """
 import argparse
+import json
 import os
 import platform
+import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -36,6 +43,7 @@ def main(argv=None):
     ap.add_argument("--delay", type=float, default=0.067, help="closed-loop delay [s], split evenly up/down")
     ap.add_argument("--rounds", type=int, default=1, help="fly each solver this many times, interleaved")
     ap.add_argument("--no-codegen", action="store_true", help="interpret everything (no compiler)")
+    ap.add_argument("--acados", action="store_true", help="add acados SQP-RTI + HPIPM if importable (optional)")
     args = ap.parse_args(argv)
     names = [s for s in args.solvers.split(",") if s]
     model, ncfg = ModelParams(), NmpcConfig()
@@ -52,16 +60,66 @@ def main(argv=None):
         print("# %s ready in %.1f s (%s)" % (name, time.monotonic() - t0,
                                              "interpreted" if hit is None else ("cache hit" if hit else "compiled")),
               flush=True)
-    results = {n: [] for n in names}
+    acados = _AcadosWorker() if args.acados else None
+    if acados is not None and acados.proc is None:
+        acados = None
+    fly = names + ([ACADOS] if acados is not None else [])
+    results = {n: [] for n in fly}
     for _ in range(args.rounds):
-        for name in names:
-            cfg = LoopConfig(duration=args.duration, delay_up=args.delay / 2, delay_down=args.delay / 2,
-                             predictor="rollout", obstacle=CROSSING, solver=name)
+        for name in fly:
+            loop = dict(duration=args.duration, delay_up=args.delay / 2, delay_down=args.delay / 2,
+                        predictor="rollout", obstacle=CROSSING, solver=name)
             t0 = time.monotonic()
-            r = run(cfg, model, optimizers[name])
+            if name == ACADOS:
+                r = acados.fly(loop)
+            else:
+                r = run(LoopConfig(**loop), model, optimizers[name])
             results[name].append(r)
             print("# %s flown in %.0f s" % (name, time.monotonic() - t0), flush=True)
-    return _report(names, results)
+    if acados is not None:
+        acados.close()
+    return _report(fly, results)
+
+
+ACADOS = "acados_rti"
+
+
+class _AcadosWorker:
+    """acados_anchor.py as a worker process: built once, one flight per request."""
+
+    def __init__(self):
+        here = os.path.dirname(os.path.abspath(__file__))
+        t0 = time.monotonic()
+        self.proc = subprocess.Popen([sys.executable, os.path.join(here, "acados_anchor.py")], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        reply = self._read()
+        if "ready" not in reply:
+            print("# acados column skipped: %s" % reply.get("error", reply), flush=True)
+            self.close()
+            self.proc = None
+            return
+        print("# %s ready in %.1f s (generated and compiled by acados)" % (ACADOS, time.monotonic() - t0), flush=True)
+
+    def _read(self):
+        for line in self.proc.stdout:
+            if line.startswith("{"):
+                return json.loads(line)
+        return {"error": "the acados worker exited (code %s)" % self.proc.wait()}
+
+    def fly(self, loop):
+        self.proc.stdin.write("fly %s\n" % json.dumps(loop))
+        self.proc.stdin.flush()
+        m = self._read()
+        if "error" in m:
+            raise RuntimeError(m["error"])
+        return SimpleNamespace(metrics=m)
+
+    def close(self):
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        self.proc.wait(timeout=30)
 
 
 def _report(names, results):
@@ -84,18 +142,24 @@ def _report(names, results):
         summary[name] = {k: float(np.median([m[k] for m in ms])) for k in ("solve_p50", "solve_p99", "rms")}
     print()
     ok = True
-    if DEFAULT_SOLVER in summary:
+    if DEFAULT_SOLVER in summary:   # issue 16's targets
         d = summary[DEFAULT_SOLVER]
-        print("target p99 <= 5 ms (%s): %.2f ms -> %s" % (DEFAULT_SOLVER, 1e3 * d["solve_p99"],
-                                                          "met" if d["solve_p99"] <= 0.005 else "NOT met"))
-        ok &= d["solve_p99"] <= 0.005
+        print("target p99 <= 3 ms (%s): %.2f ms -> %s" % (DEFAULT_SOLVER, 1e3 * d["solve_p99"],
+                                                          "met" if d["solve_p99"] <= 0.003 else "NOT met"))
+        ok &= d["solve_p99"] <= 0.003
         if "ipopt" in summary:
             i = summary["ipopt"]
             speed = i["solve_p50"] / d["solve_p50"]
             rel = d["rms"] / i["rms"] - 1.0
-            print("target median >= 5x faster than ipopt: %.1fx -> %s" % (speed, "met" if speed >= 5 else "NOT met"))
+            print("target median >= 6x faster than ipopt: %.1fx -> %s" % (speed, "met" if speed >= 6 else "NOT met"))
             print("target RMS within 5%% of ipopt's: %+.2f%% -> %s" % (100 * rel, "met" if rel <= 0.05 else "NOT met"))
-            ok &= speed >= 5 and rel <= 0.05
+            ok &= speed >= 6 and rel <= 0.05
+        if ACADOS in summary:
+            a = summary[ACADOS]
+            print("acados SQP-RTI (same problem, same loop): %s median / acados median = %.2f, p99 ratio %.2f, "
+                  "RMS %+.2f%% against acados (not a target)" % (
+                      DEFAULT_SOLVER, d["solve_p50"] / a["solve_p50"], d["solve_p99"] / a["solve_p99"],
+                      100 * (d["rms"] / a["rms"] - 1.0)))
     return 0 if ok else 1
 
 

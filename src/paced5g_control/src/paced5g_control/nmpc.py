@@ -111,7 +111,12 @@ class NmpcProblem:
         self.ms = cfg.transcription == "multiple_shooting"
         z, v, d = ca.SX.sym("z", NZ), ca.SX.sym("v", NV), ca.SX.sym("d", 3)
         self.step_fn = ca.Function("step", [z, v, d], [self._step(z, v, d)])
+        self.step_numeric = self._step_interpreted   # a back-end may hand in a compiled one
         self._build(ca)
+
+    def _step_interpreted(self, z, v, d):
+        """One stage of the integrator on numbers, (z, v, d) -> z_next (CasADi's SX VM)."""
+        return np.asarray(self.step_fn(z, v, d)).reshape(-1)
 
     # -- stage pieces -------------------------------------------------------------------------
     def _step(self, z, v, d):
@@ -260,11 +265,13 @@ class NmpcProblem:
         """States x_0..x_N (N+1, 8) from x0 under U (and the bias d) with the NMPC's own integrator."""
         z = np.concatenate([np.asarray(x0, float), np.asarray(u_prev, float)])
         d = np.zeros(3) if d is None else np.asarray(d, float)
-        out = [z]
-        for u in np.asarray(U, float).reshape(self.N, NU):
-            z = np.asarray(self.step_fn(z, np.r_[u, 0.0], d)).reshape(-1)
-            out.append(z)
-        return np.array(out)[:, :NX]
+        out = np.empty((self.N + 1, NZ))
+        out[0] = z
+        v = np.zeros(NV)
+        for k, u in enumerate(np.asarray(U, float).reshape(self.N, NU)):
+            v[:NU] = u
+            out[k + 1] = self.step_numeric(out[k], v, d)
+        return out[:, :NX].copy()
 
     def guess(self, x0, u_prev, U=None, d=None):
         """A consistent initial guess: U (default hover against d) simulated from x0, zero slack."""
@@ -281,15 +288,25 @@ class NmpcProblem:
         The new initial augmented state is set to [x0, u_prev] (multiple shooting), which opens
         a gap at stage 0 that the next iteration closes.
         """
-        Z, U, S = self.split(w)
-        U = np.vstack([U[1:], U[-1:]])
-        S = np.concatenate([S[1:], S[-1:]])
-        if Z is None:
-            return self.join(None, U, S)
-        z_last = np.asarray(self.step_fn(Z[-1], np.r_[U[-1], 0.0], np.zeros(3) if d is None else d)).reshape(-1)
-        Z = np.vstack([Z[1:], z_last[None, :]])
-        Z[0, :NX], Z[0, NX:] = np.asarray(x0, float), np.asarray(u_prev, float)
-        return self.join(Z, U, S)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        N, st = self.N, self.stage
+        out = np.empty_like(w)
+        if not self.ms:
+            body = w.reshape(N, st)
+            out.reshape(N, st)[:-1] = body[1:]
+            out.reshape(N, st)[-1] = body[-1]
+            return out
+        # stage k of the result is stage k+1 of w: one slice moves [z_k, v_k] and z_N along
+        out[: N * st - st] = w[st: N * st]
+        last = w[(N - 1) * st: N * st]                      # [z_{N-1}, v_{N-1}]
+        z_n = w[N * st:]
+        out[(N - 1) * st:(N - 1) * st + NZ] = z_n
+        out[(N - 1) * st + NZ: N * st] = last[NZ:]          # v_{N-1} repeated
+        v = last[NZ:].copy()
+        v[NU:] = 0.0
+        out[N * st:] = self.step_numeric(z_n, v, np.zeros(3) if d is None else np.asarray(d, float))
+        out[:NX], out[NX:NZ] = np.asarray(x0, float).reshape(NX), np.asarray(u_prev, float).reshape(NU)
+        return out
 
     def trajectory(self, w, x0, u_prev, d=None):
         """(X (N+1, 8), U (N, 3), S (N,)) of a decision vector; states simulated if single shooting."""

@@ -10,6 +10,7 @@ command. Change any of them and the key changes, so a stale library is never loa
 Libraries are written to a temporary name and renamed into place, so two processes compiling
 the same key at once both end up with a complete file.
 """
+import ctypes
 import hashlib
 import json
 import os
@@ -71,16 +72,22 @@ class SolverCache:
             h.update(b"\0")
         return h.hexdigest()
 
-    def library(self, name, generate, description):
+    def library(self, name, generate, description, source=None):
         """Path of the compiled library for ``generate`` (a callable writing C to a path).
 
-        Returns (path, key, hit). Raises RuntimeError when the compiler fails.
+        ``source``: bytes that determine the generated C completely (e.g. the serialized CasADi
+        functions and the code generator's options), keyed instead of the C itself so that a
+        hit does not generate it (generating the N = 60 QP data takes ~1 s); None: the
+        generated C is the key's source. Returns (path, key, hit). Raises RuntimeError when the
+        compiler fails.
         """
         with tempfile.TemporaryDirectory(prefix="p5gen-") as tmp:   # a hit writes nothing in the cache
             c_file = os.path.join(tmp, name + ".c")
-            generate(c_file)
-            with open(c_file, "rb") as f:
-                source = f.read()
+            if source is None:
+                generate(c_file)
+                with open(c_file, "rb") as f:
+                    source = f.read()
+                generate = None
             key = self.key(source, description)
             path = os.path.join(self.directory, "%s-%s.so" % (name, key[:16]))
             if os.path.exists(path):
@@ -90,6 +97,8 @@ class SolverCache:
                 except OSError:
                     pass
                 return path, key, True
+            if generate is not None:
+                generate(c_file)
             self.misses += 1
             t0 = time.monotonic()
             os.makedirs(self.directory, exist_ok=True)
@@ -120,3 +129,33 @@ class SolverCache:
             except OSError:
                 pass
 
+
+
+class NativeFunction:
+    """A CasADi-generated C function of a compiled library, called through ctypes on fixed
+    numpy buffers: no conversion to and from CasADi's DM per call (``ca.external`` converts
+    every input and output). ``inputs``/``outputs`` are float64 arrays the caller fills and
+    reads; they must stay the same objects (their addresses are bound once)."""
+
+    def __init__(self, path, name, inputs, outputs):
+        lib = ctypes.CDLL(path)
+        self._keep = [lib, inputs, outputs]
+        ci = ctypes.c_longlong     # casadi_int
+        sz = [ci() for _ in range(4)]
+        getattr(lib, name + "_work")(*(ctypes.byref(v) for v in sz))
+        n_arg, n_res, n_iw, n_w = (max(1, int(v.value)) for v in sz)
+        dbl = ctypes.POINTER(ctypes.c_double)
+        for a in list(inputs) + list(outputs):
+            if a.dtype != float or not a.flags["C_CONTIGUOUS"]:
+                raise ValueError("native function buffers must be contiguous float64 arrays")
+        self._arg = (dbl * max(n_arg, len(inputs)))(*(a.ctypes.data_as(dbl) for a in inputs))
+        self._res = (dbl * max(n_res, len(outputs)))(*(a.ctypes.data_as(dbl) for a in outputs))
+        self._iw = (ci * n_iw)()
+        self._w = (ctypes.c_double * n_w)()
+        self._f = getattr(lib, name)
+        self._f.restype = ctypes.c_int
+
+    def __call__(self):
+        """Evaluate into the output buffers; a non-zero return of the generated code raises."""
+        if self._f(self._arg, self._res, self._iw, self._w, 0):
+            raise RuntimeError("generated function failed")

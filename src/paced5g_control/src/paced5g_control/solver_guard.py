@@ -28,12 +28,17 @@ class NmpcOptimizer:
                 "solver_out_of_bounds", "solver_exception", "invalid_state", "invalid_reference",
                 "invalid_obstacle", "obstacle_inactive", "over_budget", "invalid_disturbance")
 
-    def __init__(self, cfg, model, solver=DEFAULT_SOLVER, options=None, cache=None):
+    def __init__(self, cfg, model, solver=DEFAULT_SOLVER, options=None, cache=None, backend=None):
+        """``backend``: an object with solvers.Backend's interface (``problem``, ``solve``,
+        ``reset``) to put behind the checks instead of ``make_solver(solver, ...)``, e.g. a
+        benchmark's reference solver."""
         self.cfg, self.model = cfg, model
         self.solver_name = solver
-        self.backend = make_solver(solver, cfg, model, options, cache)
+        self.backend = backend if backend is not None else make_solver(solver, cfg, model, options, cache)
         self.problem = self.backend.problem
         self.counters = OrderedDict((k, 0) for k in self.COUNTERS)
+        # the bounds as arrays once (NmpcConfig derives them through the thrust map per access)
+        self._u_min, self._u_max, self._du_max = cfg.u_min, cfg.u_max, cfg.du_max
 
     def reset(self):
         """Forget the warm start and the counters (a new flight)."""
@@ -105,7 +110,7 @@ class NmpcOptimizer:
         if reason:
             return self._unsolved(reason, out.status, out)
         u = clip_command(out.U[0], u_prev, self.cfg)
-        U = np.minimum(np.maximum(out.U, self.cfg.u_min), self.cfg.u_max)   # off by < BOUND_TOL: onto the bounds
+        U = np.minimum(np.maximum(out.U, self._u_min), self._u_max)   # off by < BOUND_TOL: onto the bounds
         self._count("optimal" if req.compensated else "uncompensated")
         viol, dmin = obstacle_clearance(out.X, obs, active, self.cfg)
         return MpcResult(solved=True, u=u, solver=self.solver_name, status=out.status, iterations=out.iterations,
@@ -119,11 +124,11 @@ class NmpcOptimizer:
             return "solver_non_finite"
         if not out.success:
             return "solver_failure"
-        cfg = self.cfg
+        u_min, u_max, du_max = self._u_min, self._u_max, self._du_max
         u0 = out.U[0]
-        lo = np.maximum(cfg.u_min, u_prev - cfg.du_max) - BOUND_TOL
-        hi = np.minimum(cfg.u_max, u_prev + cfg.du_max) + BOUND_TOL
-        if np.any(out.U < cfg.u_min - BOUND_TOL) or np.any(out.U > cfg.u_max + BOUND_TOL) \
+        lo = np.maximum(u_min, u_prev - du_max) - BOUND_TOL
+        hi = np.minimum(u_max, u_prev + du_max) + BOUND_TOL
+        if np.any(out.U < u_min - BOUND_TOL) or np.any(out.U > u_max + BOUND_TOL) \
                 or np.any(u0 < lo) or np.any(u0 > hi):
             return "solver_out_of_bounds"
         return ""

@@ -24,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from paced5g_control.hpipm_ocp import BIG, OcpQp, StageLayout
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import NmpcProblem
+from paced5g_control.nmpc import NV, NZ, NmpcProblem
 from paced5g_control.params import SOLVER_OPTIONS, NmpcConfig, typed
-from paced5g_control.solver_cache import SolverCache
+from paced5g_control.solver_cache import NativeFunction, SolverCache
 
 
 @dataclass
@@ -106,7 +107,16 @@ class Backend:
 
 
 class RtiHpipm(Backend):
-    """Gauss-Newton SQP with HPIPM; one iteration per call by default (real-time iteration)."""
+    """Gauss-Newton SQP with HPIPM; one iteration per call by default (real-time iteration).
+
+    An iteration is two native calls on persistent buffers: the generated QP data function
+    writes every stage's blocks straight into HPIPM's input buffer (hpipm_ocp.StageLayout), and
+    HPIPM, set up once, solves the stage-wise QP (hpipm_ocp.OcpQp). The fixed initial
+    augmented state is eliminated (the iterate holds it exactly, so its step is zero) and only
+    the bounds that exist enter the IPM (inputs, slack >= 0, the one-sided sphere row, the rate
+    rows); the QP is the one the full-space formulation has, solved in fewer operations.
+    Not re-entrant (the buffers are the object's): the optimizer node runs one solve at a time.
+    """
 
     name = "rti_hpipm"
 
@@ -120,20 +130,37 @@ class RtiHpipm(Backend):
         # leaves the first iterate deep in the sphere: iterate again while it is
         self.extra_iterations, self.extra_threshold = o.extra_iterations, o.extra_iterations_threshold
         pr = self.problem
+        if not pr.ms:
+            raise ValueError("rti_hpipm needs the multiple-shooting transcription")
         J = ca.jacobian(pr.residual, pr.w)
         H = 2.0 * ca.mtimes(J.T, J) + self.regularisation * ca.SX.eye(pr.nw)
         grad = 2.0 * ca.mtimes(J.T, pr.residual) + ca.gradient(pr.f_lin, pr.w)
         A = ca.jacobian(pr.g, pr.w)
-        qp_data = ca.Function("p5_qp_data", [pr.w, pr.P], [H, grad, A, pr.g, pr.f])
-        self._qp_data = self._compiled([qp_data]) if self.codegen else qp_data
-        # residual tolerances 1e-6 instead of speed_abs' 1e-8 (~15 % fewer IPM iterations: a
-        # real-time iteration's QP need not be solved more exactly than its linearisation is
-        # good) and no Mehrotra corrector (cheaper iterations, ~12 % less QP time measured here)
-        hpipm = {"mode": "speed_abs", "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-6, "res_d_max": 1e-6,
-                 "res_m_max": 1e-6, "pred_corr": 0}
+        self.stages = QpStages(pr, H, A)
+        data = self.stages.data_expression(ca, H, grad, A, pr.g)
+        qp_fn = ca.Function("p5_rti_qp", [pr.w, pr.P], [data, pr.f])
+        z, v, d = ca.SX.sym("z", pr.step_fn.size1_in(0)), ca.SX.sym("v", pr.step_fn.size1_in(1)), ca.SX.sym("d", 3)
+        step_fn = ca.Function("p5_rti_step", [z, v, d], [pr.step_fn(z, v, d)])
+        # "speed": HPIPM's relative form, which checks every residual before it stops; the
+        # absolute form ("speed_abs") stopped on its duality measure alone and returned steps
+        # off by up to 2.6e-3 (the replayed bench flight, against a 1e-10 solve) as success.
+        # With the Mehrotra corrector and mu0 = 1 (the default 10 starts far from this
+        # problem's scale): IPM iterations p50 3 / p99 8 / max 9 against 4 / 15 / 18 without
+        # the corrector, steps within 3.7e-6. Residual tolerances 1e-6: a real-time
+        # iteration's QP need not be solved more exactly than its linearisation is good.
+        hpipm = {"mode": "speed", "iter_max": 50, "mu0": 1.0, "res_g_max": 1e-6, "res_b_max": 1e-6,
+                 "res_d_max": 1e-6, "res_m_max": 1e-6, "pred_corr": 1}
         hpipm.update(self.opts.hpipm)
-        self._qp = ca.conic("p5_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()},
-                            {"error_on_fail": False, "hpipm": hpipm})
+        self._qp = OcpQp(self.stages.layout, hpipm, self.stages.masks)
+        self._w_in, self._p_in, self._f_out = np.zeros(pr.nw), np.zeros(pr.np_), np.zeros(1)
+        self._step_io = [np.zeros(z.shape[0]), np.zeros(v.shape[0]), np.zeros(3), np.zeros(z.shape[0])]
+        if self.codegen:
+            path = self._compiled([qp_fn, step_fn])
+            self._eval_qp = NativeFunction(path, "p5_rti_qp", [self._w_in, self._p_in], [self._qp.data, self._f_out])
+            self._eval_step = NativeFunction(path, "p5_rti_step", self._step_io[:3], self._step_io[3:])
+            pr.step_numeric = self._native_step
+        else:
+            self._eval_qp = lambda: self._interpreted(qp_fn)
 
     def codegen_options(self):
         return {"regularisation": self.regularisation}
@@ -141,14 +168,30 @@ class RtiHpipm(Backend):
     def _compiled(self, functions):
         import casadi as ca
 
+        cg_opts = {"with_header": False}
+
         def generate(path):
-            cg = ca.CodeGenerator(path.rsplit("/", 1)[-1], {"with_header": False})
+            cg = ca.CodeGenerator(path.rsplit("/", 1)[-1], cg_opts)
             for f in functions:
                 cg.add(f)
             cg.generate(path.rsplit("/", 1)[0] + "/")
 
-        path, _, self.cache_hit = self.cache.library(self.name, generate, self.description())
-        return ca.external(functions[0].name(), path)
+        # keyed on what the C is generated from: a cache hit skips the ~1 s code generation
+        source = "\0".join([repr(sorted(cg_opts.items()))] + [f.serialize() for f in functions]).encode()
+        path, _, self.cache_hit = self.cache.library(self.name, generate, self.description(), source)
+        return path
+
+    def _interpreted(self, qp_fn):
+        """The QP data through CasADi's SX VM into the same buffers as the compiled code."""
+        data, f = qp_fn(self._w_in, self._p_in)
+        self._qp.data[:] = np.asarray(data).reshape(-1)
+        self._f_out[0] = float(f)
+
+    def _native_step(self, z, v, d):
+        zi, vi, di, out = self._step_io
+        zi[:], vi[:], di[:] = z, v, d
+        self._eval_step()
+        return out.copy()
 
     def _penetration(self, w, params):
         """Worst penetration of the safety sphere [m] along the iterate's path (0 without a ball)."""
@@ -160,26 +203,116 @@ class RtiHpipm(Backend):
         return max(0.0, self.cfg.r_s + self.cfg.r_d - float(d.min()))
 
     def _solve(self, w0, params, lbw, ubw):
-        pr = self.problem
-        w = w0.copy()
+        """Gauss-Newton steps from w0. The bounds are the problem's own (constant for the inputs
+        and slacks, in the generated data; z_0 fixed, which w0 already holds)."""
+        w, qp, st = self._w_in, self._qp, self.stages
+        w[:] = w0
+        self._p_in[:] = params
         status, success, cost = "not_run", False, math.nan
         done = 0
         for it in range(self.iterations + self.extra_iterations):
             if it >= self.iterations and self._penetration(w, params) <= self.extra_threshold:
                 break
-            H, g, A, gval, f = self._qp_data(w, params)
-            gval = np.asarray(gval).reshape(-1)
-            cost = float(f)
-            r = self._qp(h=H, g=g, a=A, lba=pr.lbg - gval, uba=pr.ubg - gval, lbx=lbw - w, ubx=ubw - w)
-            st = self._qp.stats()
-            success = bool(st.get("success", False))
-            status = str(st.get("return_status", "unknown"))
+            self._eval_qp()
+            cost = float(self._f_out[0])
+            code, _ = qp.solve()
+            success = code == 0
+            status = str(code)
             done += 1
             if not success:
                 break
-            w = w + np.asarray(r["x"]).reshape(-1)
+            w[st.iv] += qp.u
+            w[st.iz] += qp.x
         status = ("rti_qp_" if done == 1 else "sqp%d_qp_" % done) + status
-        return w, status, success, done, cost
+        return w.copy(), status, success, done, cost
+
+
+def ca_dm(expr):
+    """A constant CasADi expression as a dense numpy array."""
+    import casadi as ca
+
+    return np.asarray(ca.DM(ca.densify(expr)))
+
+
+class QpStages:
+    """The multiple-shooting QP's stage structure, for HPIPM: stage k's inputs are v_k = [u_k,
+    s_k], its states z_k (none at k = 0: z_0 is fixed and eliminated), its general constraints
+    the three stage rows (sphere, roll rate, pitch rate), its dynamics the gap rows. Checks that
+    the Hessian and the Jacobian have exactly that structure (no coupling across stages) and
+    builds the symbolic data vector in :class:`hpipm_ocp.StageLayout`'s order."""
+
+    def __init__(self, pr, H, A):
+        N, st, sg = pr.N, pr.stage, pr.stage_g
+        self.pr, self.N = pr, N
+        self.nz, self.nv, self.ngs = nz, nv, ngs = NZ, NV, sg - NZ
+        self.z = [(k * st, k * st + nz) for k in range(N)] + [(N * st, N * st + nz)]
+        self.v = [(k * st + nz, (k + 1) * st) for k in range(N)]
+        self.gap = [(k * sg, k * sg + nz) for k in range(N)]
+        self.con = [(k * sg + nz, (k + 1) * sg) for k in range(N)]
+        self._check(pr, H, A)
+        self.layout = StageLayout([0] + [nz] * N, [nv] * N + [0], [ngs] * N + [0])
+        self.iv = np.concatenate([np.arange(*r) for r in self.v])
+        self.iz = np.concatenate([np.arange(*r) for r in self.z[1:]])
+        lo, hi = pr._lbw[self.iv], pr._ubw[self.iv]
+        glo = np.concatenate([pr.lbg[a:b] for a, b in self.con])
+        ghi = np.concatenate([pr.ubg[a:b] for a, b in self.con])
+        self.masks = {"lbu": np.isfinite(lo) * 1.0, "ubu": np.isfinite(hi) * 1.0,
+                      "lg": np.isfinite(glo) * 1.0, "ug": np.isfinite(ghi) * 1.0}
+        self.bounds = [np.where(np.isfinite(b), b, s * BIG) for b, s in ((lo, -1), (hi, 1), (glo, -1), (ghi, 1))]
+
+    def _stage_of(self, index):
+        return np.minimum(index // self.pr.stage, self.N)
+
+    def _check(self, pr, H, A):
+        hs, As = H.sparsity(), A.sparsity()
+        rows, cols = np.array(hs.get_triplet())
+        if np.any(self._stage_of(rows) != self._stage_of(cols)):
+            raise ValueError("the Gauss-Newton Hessian couples stages: not an OCP structure")
+        rows, cols = np.array(As.get_triplet())
+        k_row = rows // pr.stage_g
+        gap = (rows % pr.stage_g) < self.nz
+        k_col = self._stage_of(cols)
+        next_z = (k_col == k_row + 1) & ((cols - k_col * pr.stage) < self.nz) & gap
+        if np.any((k_col != k_row) & ~next_z):
+            raise ValueError("a constraint couples stages beyond the dynamics: not an OCP structure")
+        for k in range(self.N):     # HPIPM's dynamics are z_{k+1} = A z_k + B v_k + b: -I on z_{k+1}
+            (r0, r1), (c0, c1) = self.gap[k], self.z[k + 1]
+            if not (A[r0:r1, c0:c1].is_constant() and np.array_equal(np.asarray(ca_dm(A[r0:r1, c0:c1])),
+                                                                     -np.eye(self.nz))):
+                raise ValueError("stage %d: the gap rows are not z_next_pred - z_next" % k)
+        iz = np.concatenate([np.arange(*r) for r in self.z])
+        if np.any(np.isfinite(pr._lbw[iz])) or np.any(np.isfinite(pr._ubw[iz])):
+            raise ValueError("state bounds other than the fixed z_0 are not supported")
+
+    def data_expression(self, ca, H, grad, A, g):
+        """The flat symbolic data vector (w, p) -> HPIPM's blocks, stage by stage."""
+        N, L = self.N, self.layout
+        lo, hi, glo, ghi = self.bounds
+        w = self.pr.w
+        parts = []
+        for k in range(N + 1):
+            z = self.z[k] if k > 0 else (self.z[0][0], self.z[0][0])     # stage 0: no states
+            v = self.v[k] if k < N else (0, 0)
+            blk = {}
+            if k < N:
+                gp, cn = self.gap[k], self.con[k]
+                blk["B"], blk["A"], blk["b"] = A[gp[0]:gp[1], v[0]:v[1]], A[gp[0]:gp[1], z[0]:z[1]], g[gp[0]:gp[1]]
+                blk["D"], blk["C"] = A[cn[0]:cn[1], v[0]:v[1]], A[cn[0]:cn[1], z[0]:z[1]]
+                i = slice(k * self.ngs, (k + 1) * self.ngs)
+                blk["lg"], blk["ug"] = ca.DM(glo[i]) - g[cn[0]:cn[1]], ca.DM(ghi[i]) - g[cn[0]:cn[1]]
+                j = slice(k * self.nv, (k + 1) * self.nv)
+                blk["lbu"], blk["ubu"] = ca.DM(lo[j]) - w[v[0]:v[1]], ca.DM(hi[j]) - w[v[0]:v[1]]
+            blk["R"], blk["S"], blk["Q"] = H[v[0]:v[1], v[0]:v[1]], H[v[0]:v[1], z[0]:z[1]], H[z[0]:z[1], z[0]:z[1]]
+            blk["r"], blk["q"] = grad[v[0]:v[1]], grad[z[0]:z[1]]
+            for f in L.FIELDS:
+                _, r, c = L.blocks[k][f]
+                if r * c:
+                    e = ca.densify(blk[f]) if f in blk else None
+                    if e is None or e.shape != (r, c):
+                        raise ValueError("stage %d block %s: %s, expected %s" % (k, f, None if e is None else e.shape,
+                                                                                  (r, c)))
+                    parts.append(ca.vec(e))
+        return ca.vertcat(*parts)
 
 
 class _Nlpsol(Backend):

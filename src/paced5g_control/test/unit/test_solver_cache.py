@@ -108,3 +108,21 @@ def test_build_entry_point_fills_the_cache_the_optimizer_then_hits(tmp_path, cap
     assert sorted(os.listdir(cache)) == before
     with pytest.raises(ValueError, match="unknown parameter"):
         optimizer_from_params({"solverr": "x"}, {}, {})
+
+
+@needs_gcc
+def test_a_keyed_source_is_generated_only_on_a_miss(tmp_path):
+    calls = []
+
+    def generate(path):
+        calls.append(path)
+        with open(path, "w") as f:
+            f.write("int p5_answer(void) { return 42; }\n")
+
+    cache = SolverCache(str(tmp_path))
+    path, key, hit = cache.library("t", generate, {"n": 1}, source=b"what the C is made from")
+    assert not hit and len(calls) == 1 and os.path.exists(path)
+    again = cache.library("t", generate, {"n": 1}, source=b"what the C is made from")
+    assert again == (path, key, True) and len(calls) == 1          # a hit generates nothing
+    other = cache.library("t", generate, {"n": 1}, source=b"something else")
+    assert other[1] != key and not other[2] and len(calls) == 2
