@@ -31,106 +31,24 @@ import argparse
 import os
 import platform
 import signal
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
 import time
-import xmlrpc.client
 
 import rospy
+from edge_graph import NODES, Edge, alive, call, ours, wait
 from nav_msgs.msg import Odometry
 
 from paced5g_msgs.msg import ControlStamped, PredictedState, ReferenceHorizon, TunnelStats
 
-NODES = ("trajectory_generator", "state_estimator", "mpc", "optimizer", "udp_tunnel")
 OUTPUT = {"trajectory_generator": "/reference", "state_estimator": "/uav/predicted_state", "mpc": "/cmd_stamped",
           "udp_tunnel": "/tunnel/stats"}
 SUBSCRIBED = {"/reference": ReferenceHorizon, "/uav/predicted_state": PredictedState, "/cmd_stamped": ControlStamped,
               "/tunnel/stats": TunnelStats}
 PUBLISHED = {"/uav/odometry": Odometry, "/obstacle/odometry": Odometry}
-CALLER = "/respawn_bench"
 HEALTH_OPTIMAL = 0
-
-
-def free_port(kind=socket.SOCK_STREAM):
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start(argv, env, log):
-    with open(log, "ab") as f:
-        return subprocess.Popen(argv, env=env, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True)
-
-
-def stop(proc, timeout=30.0):
-    """SIGINT to the group (roslaunch stops its nodes), then SIGKILL."""
-    for sig in (signal.SIGINT, signal.SIGKILL):
-        if proc.poll() is not None:
-            return
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            pass
-
-
-def alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie (killed, not yet reaped by roslaunch) is dead for our purpose
-        with open("/proc/%d/stat" % pid) as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
-def call(uri, method, *args, timeout=0.5):
-    """One ROS XML-RPC call's value, or None (error, refused, code != 1)."""
-    class T(xmlrpc.client.Transport):
-        def make_connection(self, host):
-            c = super().make_connection(host)
-            c.timeout = timeout
-            return c
-    try:
-        code, _, value = getattr(xmlrpc.client.ServerProxy(uri, transport=T()), method)(CALLER, *args)
-    except (OSError, xmlrpc.client.Error):
-        return None
-    return value if code == 1 else None
-
-
-def parent(pid):
-    try:
-        with open("/proc/%d/stat" % pid) as f:
-            return int(f.read().rsplit(")", 1)[1].split()[1])
-    except (OSError, IndexError, ValueError):
-        return None
-
-
-def ours(pid, proc):
-    """pid is a child of our Popen ``proc`` (never signal another session's master or node)."""
-    if not pid or parent(pid) != proc.pid:
-        raise RuntimeError("pid %s is not a child of our %s (pid %d)" % (pid, proc.args[0], proc.pid))
-    return pid
-
-
-def wait(cond, timeout, interval=0.01):
-    """Seconds until cond() was true, polling, or None after timeout."""
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if cond():
-            return time.monotonic()
-        time.sleep(interval)
-    return None
 
 
 class Observer:
@@ -201,51 +119,6 @@ class Observer:
                 return False
             call(me, "publisherUpdate", topic, pubs)
         return True
-
-
-class Edge:
-    """roscore + edge.launch in a scratch directory; the pids and URIs of the nodes."""
-
-    def __init__(self, workdir):
-        self.dir = workdir
-        self.port = free_port()
-        self.master = "http://127.0.0.1:%d" % self.port
-        self.env = dict(os.environ, ROS_MASTER_URI=self.master, ROS_IP="127.0.0.1", ROS_HOME=os.path.join(workdir, "ros"),
-                        ROS_LOG_DIR=os.path.join(workdir, "log"), PYTHONUNBUFFERED="1")
-        self.env.pop("ROS_HOSTNAME", None)
-        os.environ.update(ROS_MASTER_URI=self.master, ROS_IP="127.0.0.1")
-        key = os.path.join(workdir, "tunnel.key")
-        with open(os.open(key, os.O_WRONLY | os.O_CREAT, 0o600), "w") as f:
-            f.write(os.urandom(32).hex() + "\n")
-        self.core = self.launch = None
-        self.launch_argv = ["roslaunch", "paced5g_control", "edge.launch", "key_file:=" + key,
-                            "tunnel_listen:=127.0.0.1:%d" % free_port(socket.SOCK_DGRAM)]
-
-    def start_core(self):
-        self.core = start(["roscore", "-p", str(self.port)], self.env, os.path.join(self.dir, "roscore.log"))
-        if wait(lambda: parent(call(self.master, "getPid") or 0) == self.core.pid, 30) is None:
-            raise RuntimeError("our roscore did not answer on port %d (taken by another?)" % self.port)
-
-    def start_launch(self):
-        self.launch = start(self.launch_argv, self.env, os.path.join(self.dir, "edge.log"))
-
-    def node(self, name):
-        """(uri, pid) of /name as the master has it and the node answers, else (None, None)."""
-        uri = call(self.master, "lookupNode", "/" + name)
-        pid = call(uri, "getPid") if uri else None
-        return (uri, pid) if pid else (None, None)
-
-    def params(self):
-        return call(self.master, "getParam", "/") or {}
-
-    def close(self):
-        pids = [pid for pid in (self.node(n)[1] for n in NODES) if self.launch and parent(pid or 0) == self.launch.pid]
-        for p in (self.launch, self.core):
-            if p is not None:
-                stop(p)
-        for pid in pids:  # roslaunch gives each node its own session: make sure none is left
-            if pid and alive(pid):
-                os.kill(pid, signal.SIGKILL)
 
 
 def leaves(tree, prefix=""):
@@ -368,6 +241,7 @@ def main(argv=None):
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench_respawn_") as work:
         edge = Edge(work)
+        os.environ.update(ROS_MASTER_URI=edge.master, ROS_IP="127.0.0.1")   # for this process's rospy
         try:
             edge.start_core()
             rospy.init_node("respawn_bench", disable_signals=True)
