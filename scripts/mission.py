@@ -11,32 +11,10 @@ import subprocess
 import sys
 import time
 
-from paced5g_sim.mission import RunSpec, run
+from paced5g_sim.mission import run
+from paced5g_sim.mission.plan import ensure_key, mission_runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-OTHER_PROFILES = ("sa_edge", "nsa_commercial", "cloud")
-
-
-def plan(args):
-    m = {"mismatch": args.mismatch}
-    runs = [RunSpec("s1_estimator", "scenario1", True, args.predictor, args.profile, args.solver, args.shape, **m),
-            RunSpec("s1_no_estimator", "scenario1", False, args.predictor, args.profile, args.solver, args.shape, **m),
-            # the estimator without the disturbance observer: what the mismatch costs the paper's model
-            RunSpec("s1_no_observer", "scenario1", True, args.predictor, args.profile, args.solver, args.shape,
-                    disturbance=False, **m),
-            RunSpec("s2_obstacle", "scenario2", True, args.predictor, args.profile, args.solver, args.shape, **m)]
-    if not args.quick:
-        for prof in OTHER_PROFILES:
-            for comp in (True, False):
-                runs.append(RunSpec("profile_%s_%s" % (prof, "estimator" if comp else "no_estimator"),
-                                    "scenario1", comp, args.predictor, prof, args.solver, args.shape, **m))
-    return runs
-
-
-def ensure_key(path):
-    if not os.path.exists(path):
-        subprocess.run([sys.executable, "-m", "paced5g_tunnel.keyfile", path], check=True)
-    return path
 
 
 def main():
@@ -53,8 +31,9 @@ def main():
     args = ap.parse_args()
     out = args.out or os.path.join(ROOT, "results", "mission", time.strftime("%Y%m%d-%H%M%S"))
     os.makedirs(out, exist_ok=True)
-    key = ensure_key(os.path.join(ROOT, ".paced5g", "tunnel_demo.key"))
-    runs = [r for r in plan(args) if not args.only or r.name in args.only]
+    key = ensure_key(ROOT)
+    runs = [r for r in mission_runs(args.quick, args.profile, args.predictor, args.solver, args.shape, args.mismatch)
+            if not args.only or r.name in args.only]
     run_dirs = []
     for i, spec in enumerate(runs, 1):
         print("[mission] run %d/%d: %s (%s, estimator %s, observer %s, link %s, simulator %s)" % (

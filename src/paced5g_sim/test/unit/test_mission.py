@@ -12,6 +12,8 @@ import yaml
 from paced5g_sim import topics
 from paced5g_sim.mission import RunSpec, lap_time, procs
 from paced5g_sim.mission.flight import Flight, Site, launch_args
+from paced5g_sim.mission.plan import mission_run, mission_runs
+from paced5g_sim.mission.runner import edge_site, trace_dir
 
 # A leader that ignores nothing, a child that ignores SIGINT, and a grandchild in a session of
 # its own (as roslaunch starts its nodes): stop() must leave none of them.
@@ -128,6 +130,31 @@ def test_flight_time_is_hold_plus_a_lap_of_the_shipped_shape():
     assert RunSpec("x", duration=7.0).flight_time() == 7.0
 
 
+def test_the_edge_site_names_an_empty_trace_directory_only_when_tracing(tmp_path):
+    run_dir = str(tmp_path / "run")
+    stale = tmp_path / "run" / "trace" / "mpc-1.csv"    # the last run's marks in the same directory
+    stale.parent.mkdir(parents=True)
+    stale.write_text("step,1,0,1.0\n")
+    site = Site({"A": "1", "PACED5G_TRACE": "/elsewhere"}, ("prefix",))
+    traced = edge_site(site, run_dir)
+    assert traced.env == {"A": "1", "PACED5G_TRACE": trace_dir(run_dir)} and traced.prefix == ("prefix",)
+    assert os.listdir(trace_dir(run_dir)) == []
+    assert edge_site(site, run_dir, trace=False).env == {"A": "1"} and site.env["PACED5G_TRACE"] == "/elsewhere"
+    assert RunSpec("x").trace is True
+
+
+def test_the_mission_plan_is_what_the_benchmark_flies():
+    quick, full = mission_runs(quick=True), mission_runs()
+    assert [r.name for r in quick] == ["s1_estimator", "s1_no_estimator", "s1_no_observer", "s2_obstacle"]
+    assert len(full) == 4 + 2 * 3 and full[:4] == quick
+    s1 = mission_run("s1_estimator", solver="ipopt")
+    assert (s1.scenario, s1.compensation, s1.disturbance, s1.link_profile, s1.solver) == (
+        "scenario1", True, True, "default", "ipopt")
+    assert not mission_run("s1_no_observer").disturbance and not mission_run("s1_no_estimator").compensation
+    with pytest.raises(ValueError, match="nothing"):
+        mission_run("nothing")
+
+
 NODE_TREE = r"""
 import subprocess, sys, time
 kids = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "__name:=%s" % n]) for n in sys.argv[1:]]
@@ -193,3 +220,15 @@ def test_fly_runs_events_on_time_restarts_the_supervised_and_tolerates_what_it_w
     g.ended.append(("onboard", 1))
     with pytest.raises(RuntimeError, match="onboard"):
         fl.fly(0.5, tolerate=("edge",))
+
+
+def test_the_machines_cpu_counts_a_busy_child():
+    busy = procs.start([sys.executable, "-c", "while True: pass"], dict(os.environ), os.devnull)
+    try:
+        before, t0 = procs.machine_usage(), time.monotonic()
+        time.sleep(1.0)   # a measurement span, not a synchronisation
+        after, t1 = procs.machine_usage(), time.monotonic()
+    finally:
+        procs.stop(busy)
+    busy_share = (after[0] - before[0]) / (t1 - t0)
+    assert busy_share >= 0.8 and 0.0 <= after[1] - before[1] <= after[0] - before[0]   # a core's worth at least

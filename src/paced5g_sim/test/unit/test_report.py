@@ -8,6 +8,7 @@ import json
 import math
 import os
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -54,6 +55,7 @@ class Spec:
         self.predictor = "paper"
         self.shape = "line"
         self.throws = []  # [(t_closest, closest distance)]
+        self.fallbacks = {}  # step k -> (mode, health, status): a fallback step's MpcDiagnostics
         self.__dict__.update(kw)
 
     def truth(self, t):
@@ -164,6 +166,9 @@ def _write_edge_step(bag, spec, k, t):
     g = msgs.MpcDiagnostics(seq=k + 1, solver="rti_hpipm", success=True, mode=c.mode,
                             solve_time=0.002 + 0.001 * (k % 5), deadline_missed=(k == 200),
                             min_obstacle_distance=float("inf"))
+    if k in spec.fallbacks:   # no answer: no solver, no solve time (as the mpc node leaves them)
+        g.mode, g.health, g.status = spec.fallbacks[k]
+        g.solver, g.success, g.solve_time = "", False, 0.0
     g.header.stamp = _stamp(t)
     bag.write("/mpc/diagnostics", g, _stamp(t + 0.005))
 
@@ -415,3 +420,75 @@ def test_missing_topics_and_a_broken_bag_still_give_a_report(tmp_path):
     assert "| with estimator | paper (hardware) | 4.46 |" in md
     assert R.tracking_rms(bare) is None and R.obstacle_min_distance(bare) == (None, [])
     assert R.recovery_time(bare) == [] and R.solver_summary(bare) is None
+
+
+MONO = T0 - 1000.0   # the trace marks' clock (time.monotonic) runs this far behind the stamps' wall clock
+
+
+def write_trace(run_dir, times, e2e):
+    """Timing marks as the edge nodes write them (paced5g_msgs.trace): for every command k, the
+    odometry behind it (stamped 40 ms before the command, received 30 ms after its stamp), the mpc's
+    step at the command's stamp, and the tunnel's send ``e2e(k)`` seconds after the odometry's receipt."""
+    from paced5g_msgs import trace
+
+    d = os.path.join(run_dir, "trace")
+    os.makedirs(d)
+    tunnel, mpc = (trace.Tracer(os.path.join(d, name), period=60.0) for name in ("udp_tunnel-11.csv", "mpc-12.csv"))
+    for k, t in enumerate(times):
+        odom, cmd = trace.stamp_ns(t - 0.040), trace.stamp_ns(t)
+        rx = t - 0.010 - MONO
+        tunnel.mark("odom_rx", odom, 0, rx)
+        mpc.mark("step", cmd, odom, t - MONO)
+        tunnel.mark("cmd_out", cmd, 0, rx + e2e(k))
+    tunnel.close()
+    mpc.close()
+
+
+def test_fallbacks_edge_cpu_and_the_trace_latency_of_a_run(tmp_path):
+    """Three fallback steps inside the window (two of them by their health alone or by an unknown
+    status), one before it; the edge's CPU from run.yaml; the latency from the timing marks."""
+    run_dir = str(tmp_path / "loop")
+    fallbacks = {30: (1, 1, "optimizer_timeout"),     # 1 s: before the window (hold 2 s + settle 2 s)
+                 150: (1, 1, "optimizer_timeout"), 151: (1, 1, "optimizer_busy"),
+                 240: (0, 2, "state_stale"), 241: (2, 2, "new_reason")}
+    resources = [{"process": "edge/mpc", "cpu_percent": 20.0}, {"process": "edge/optimizer", "cpu_percent": 16.5},
+                 {"process": "roscore_edge/rosmaster", "cpu_percent": 3.0},
+                 {"process": "onboard/crazyflie_sim", "cpu_percent": 40.0}]
+    machine = {"cpu_percent": 120.0, "steal_percent": 2.0, "cores": 2}   # 40.5 % besides the run's 79.5 %
+    write_run(run_dir, Spec(fallbacks=fallbacks), meta={"resources": resources, "machine": machine})
+    cmd_times = T0 + np.arange(0.0, HOLD + 12.0, CMD_DT)
+    # 5..9 ms for every command, and 25 ms for every 20th: p50 7 ms, p99 25 ms
+    write_trace(run_dir, cmd_times, lambda k: 0.025 if k % 20 == 0 else 0.005 + 0.001 * (k % 5))
+    run = R.load_run(run_dir)
+    fb = R.fallback_summary(run)
+    steps = R.solver_summary(run)["steps"]
+    assert fb["steps"] == steps and fb["fallback"] == 4 and fb["share"] == pytest.approx(4 / steps)
+    assert dict(fb["causes"]) == {"timeout": 1, "busy": 1, "stale": 1, "other: new_reason": 1}
+    cpu = R.edge_cpu(run)
+    assert cpu["edge"] == pytest.approx(36.5) and cpu["master"] == pytest.approx(3.0)
+    tr = R.trace_latency(run)
+    lo, hi = run.window()
+    inside = int(np.sum((cmd_times >= lo - 1e-6) & (cmd_times <= hi + 1e-6)))
+    assert abs(tr["steps"] - inside) <= 1 and tr["end_to_end"]["n"] == tr["steps"]
+    assert tr["end_to_end"]["p50"] == pytest.approx(0.007, abs=1e-6)
+    assert tr["end_to_end"]["max"] == pytest.approx(0.025, abs=1e-6)
+    assert tr["hops"]["end_to_end"]["count"] == tr["steps"] and tr["hops"]["solver"]["count"] == 0  # not marked
+    lat = R.odom_to_command(run)
+    assert lat["kind"] == "trace" and lat["p50"] == tr["end_to_end"]["p50"]
+    out = str(tmp_path / "rep")
+    assert cli.main([run_dir, "--out", out, "--no-figures"]) == 0
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    assert steps == pytest.approx(300, abs=2)   # 10 s of 30 Hz steps: 4 fallbacks are 1.3 %
+    assert ("| loop: fallback steps < 1%% (mode not solved or health not OPTIMAL) | 4 of %d (%.2f%%): timeout 1, busy 1, "
+            "stale 1, failure 0, other: new_reason 1 | **no** |" % (steps, 400.0 / steps) in md)
+    assert "| loop: edge stack CPU <= 35 % of one core (edge graph's processes, roscore apart) | 36.5 % (roscore 3.0 %) " \
+           "| **no** |" in md
+    # p99 of the marks: 25 ms > 20 ms
+    assert re.search(r"\| loop: odometry-to-command at the edge p50 <= 10 ms, p99 <= 20 ms \(from trace marks, edge tunnel "
+                     r"odom_rx -> cmd_out\) \| 7\.0 ms / 25\.0 ms \| \*\*no\*\* \|", md)
+    assert "| loop | 36.5 | 3.0 | 0 | 79.5 | 40.5 | 2.0 | onboard/crazyflie_sim 40%, edge/mpc 20%" in md
+    assert "| end_to_end | 7.00 |" in md and "| solver | n/a | n/a | n/a | 0 |" in md
+    # without the marks the bag approximation stands in
+    shutil.rmtree(os.path.join(run_dir, "trace"))
+    assert R.trace_latency(run_dir) is None and R.odom_to_command(run_dir)["kind"] == "bag"

@@ -103,6 +103,20 @@ def resource_usage(pid):
     return cpu, rss
 
 
+def machine_usage():
+    """(busy, steal) CPU seconds of the whole machine since boot, summed over its cores (Linux
+    /proc/stat: user + nice + system + irq + softirq + steal, and steal, the time a virtual
+    machine's hypervisor gave its cores to someone else); None where unreadable."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
+    except (OSError, ValueError):
+        return None
+    ticks = float(os.sysconf("SC_CLK_TCK"))
+    return (user + nice + system + irq + softirq + steal) / ticks, steal / ticks
+
+
 class ProcessGroup:
     """A set of named child processes, each logging to ``<log_dir>/<name>.log``, stopped
     together newest first (use as a context manager)."""

@@ -4,21 +4,24 @@ Edge graph (own master): control nodes + edge tunnel endpoint (paced5g_control's
 Onboard graph (own master): onboard tunnel endpoint + Crazyflie simulator (paced5g_sim's
 onboard.launch). Between them: the link emulator, a plain UDP relay. Each graph is recorded to
 its own bag; the run directory then holds everything the report needs: ``edge.bag``,
-``onboard.bag``, ``link.json``, ``run.yaml`` and ``logs/``.
+``onboard.bag``, ``link.json``, ``run.yaml``, ``logs/`` and ``trace/`` (the edge nodes' timing
+marks, unless ``RunSpec.trace`` is off).
 
-This module only orchestrates processes (through paced5g_sim.mission.flight); no ROS import,
-so it runs from any Python of the sourced workspace.
+This module only orchestrates processes (through paced5g_sim.mission.flight); no ROS import
+(paced5g_msgs.trace is plain Python), so it runs from any Python of the sourced workspace.
 """
 import functools
 import math
 import os
+import shutil
 import socket
 import time
 import xmlrpc.client
 from dataclasses import asdict, dataclass, field
 
+from paced5g_msgs.trace import ENV as TRACE_ENV
 from paced5g_sim.mission.flight import Flight, Site
-from paced5g_sim.mission.procs import ProcessGroup, free_port, wait_for
+from paced5g_sim.mission.procs import ProcessGroup, free_port, machine_usage, wait_for
 
 OPEN_LAP = 20.0  # [s] "one lap" of a shape that does not repeat (hover, waypoints)
 
@@ -43,6 +46,7 @@ class RunSpec:
     mismatch: str = ""                  # the simulator's truth vs the model: nominal | realistic | stress
                                         # ("" = config/crazyflie.yaml's default)
     disturbance: bool = True            # the edge's disturbance observer (False: d = 0, the paper's model)
+    trace: bool = True                  # the edge nodes write timing marks into <run_dir>/trace (PACED5G_TRACE)
 
     def flight_time(self):
         if self.duration > 0:
@@ -113,6 +117,24 @@ def _sites(logs, uris):
             "onboard": Site(dict(base, ROS_MASTER_URI=uris["onboard"]))}
 
 
+def edge_site(site, run_dir, trace=True):
+    """The edge launch's site: with ``trace``, its nodes write timing marks (paced5g_msgs.trace) into
+    ``<run_dir>/trace`` (emptied first, so a re-run into the same directory is not joined with the
+    last one's marks), which the report joins into the exact odometry-to-command latency."""
+    env = dict(site.env)
+    env.pop(TRACE_ENV, None)
+    if trace:
+        env[TRACE_ENV] = trace_dir(run_dir)
+        shutil.rmtree(env[TRACE_ENV], ignore_errors=True)
+        os.makedirs(env[TRACE_ENV])
+    return Site(env, site.prefix)
+
+
+def trace_dir(run_dir):
+    """Where a run's edge nodes write their timing marks."""
+    return os.path.join(run_dir, "trace")
+
+
 def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None, on_live=None, events=(),
         tolerate=()):
     """Fly one run into ``run_dir``; returns the run.yaml dict. Raises on a failed start.
@@ -148,9 +170,9 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
                          shape=spec.shape, hold=spec.hold, key_file=key_file,
                          tunnel_listen="127.0.0.1:%d" % tunnel_port)
         edge_args.update(spec.extra_edge_args)
-        fl.edge(sites["edge"], edge_args)
+        fl.edge(edge_site(sites["edge"], run_dir, spec.trace), edge_args)
         took = fl.wait_live(live_timeout)
-        use0, t_use0 = pg.usage(), time.monotonic()   # CPU over the same span as its divisor
+        use0, machine0, t_use0 = pg.usage(), machine_usage(), time.monotonic()   # CPU over the same span as its divisor
         log("[%s] loop live after %.1f s; flying %.0f s" % (spec.name, took, spec.flight_time()))
         if on_live:
             on_live()
@@ -163,7 +185,9 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
 
         fl.fly(spec.flight_time(), events=[(at, functools.partial(fn, live)) for at, fn in events],
                supervised=None if edge_master else {"roscore_edge": edge_recorder}, tolerate=tolerate)
-        meta["resources"] = _resources(use0, pg.usage(), time.monotonic() - t_use0)
+        span = time.monotonic() - t_use0
+        meta["resources"] = _resources(use0, pg.usage(), span)
+        meta["machine"] = _machine(machine0, machine_usage(), span)
         fl.close_bags()
     return fl.write_run(meta)  # after the link emulator's exit: its final counters
 
@@ -176,3 +200,13 @@ def _resources(before, after, seconds):
         rows.append({"process": name, "cpu_percent": round(100.0 * cpu / max(seconds, 1e-9), 1),
                      "rss_peak_mib": round(after[name][1], 1)})
     return rows
+
+
+def _machine(before, after, seconds):
+    """The whole machine over the flight, % of one core: busy (every process, this run's and
+    anyone else's) and steal (the hypervisor's), and its core count; None where unknown."""
+    if before is None or after is None or seconds <= 0:
+        return None
+    return {"cpu_percent": round(100.0 * (after[0] - before[0]) / seconds, 1),
+            "steal_percent": round(100.0 * (after[1] - before[1]) / seconds, 1), "cores": os.cpu_count(),
+            "load_average": [round(x, 2) for x in os.getloadavg()]}

@@ -83,7 +83,9 @@ def _mpc_diagnostics(msg):
             "success": bool(msg.success), "mode": msg.mode, "iterations": msg.iterations,
             "solve_time": msg.solve_time, "obstacle_violation": msg.obstacle_violation,
             "min_obstacle_distance": msg.min_obstacle_distance, "tau": msg.tau,
-            "deadline_missed": bool(msg.deadline_missed)}
+            "deadline_missed": bool(msg.deadline_missed),
+            # the command's health and its plan's age (absent from bags recorded before them: NaN)
+            "health": float(getattr(msg, "health", math.nan)), "plan_age": float(getattr(msg, "plan_age", math.nan))}
 
 
 def _diagnostic_array(msg):

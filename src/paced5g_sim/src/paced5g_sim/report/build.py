@@ -32,7 +32,13 @@ def run_metrics(run):
     m["disturbance"] = R.disturbance_summary(run)
     m["commands"] = R.command_rate(run)
     m["solver_stats"] = R.solver_summary(run)
+    m["fallback"] = R.fallback_summary(run)
     m["edge_latency"] = R.edge_latency(run)
+    m["trace_latency"] = R.trace_latency(run)
+    m["odom_to_command"] = R.odom_to_command(run, trace=m["trace_latency"])
+    m["edge_cpu"] = R.edge_cpu(run)
+    m["machine_load"] = R.machine_load(run)
+    m["counters"] = R.node_counters(run)
     m["throws"] = R.throws(run)
     for th, r in zip(m["throws"], R.recovery_time(run)):
         th["recovery"] = r

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 
+from paced5g_sim.report import loop as L
 from paced5g_sim.report.fmt import met, num
 from paced5g_sim.report.targets import PAPER_TABLE2, ROW_TITLES, first_euc, target_table
 
@@ -14,7 +15,10 @@ INTRO = ("Computed from the recorded bags alone (no ROS master). Errors are actu
          "time; the estimation error compares each PredictedState with the truth at measurement_stamp + tau "
          "(docs/interfaces.md). Euc RMS is sqrt(mean |e|^2); the paper's \"Euc\" column is below the RMS "
          "combination of its own per-axis values (sqrt(4.46^2+3.75^2+0.90^2) = 5.90, not 5.70), so it is "
-         "probably the mean distance, shown here as \"mean distance\".")
+         "probably the mean distance, shown here as \"mean distance\". A fallback step is %s; its cause is "
+         "MpcDiagnostics.status (timeout: the answer later than the time budget; busy: the previous call still "
+         "running; stale: no fresh state; failure: the optimizer answered, unusably; any other status by its "
+         "name). The edge stack's CPU is the sum over the edge graph's processes (its roscore apart)." % L.DEFINITION)
 KIND_TEXT = {"with": "estimator on", "without": "estimator off", "obstacle": "obstacle thrown",
              "unknown": "estimator on/off unknown"}
 
@@ -139,7 +143,7 @@ def _command_lines(c):
     return out
 
 
-def _solver_lines(ss, lat):
+def _solver_lines(ss, lat, fb=None):
     out = []
     if ss:
         st = ss["solve_time"]
@@ -147,9 +151,34 @@ def _solver_lines(ss, lat):
             ss["solver"] or "?", _ms(st["p50"], 2), _ms(st["p95"], 2), _ms(st["p99"], 2),
             _ms(st["max"], 2), ss["deadline_missed"], ss["steps"], 100 * ss["success_share"],
             ", ".join("%s %d" % kv for kv in sorted(ss["modes"].items()))))
+    if fb:
+        out.append("- fallback steps: %d of %d (%.2f%%); causes: %s" % (
+            fb["fallback"], fb["steps"], 100 * fb["share"], L.causes_text(fb["causes"])))
     if lat:
         out.append("- odometry arrival to command recorded, at the edge: p50 %s, p99 %s, max %s" % (
             _ms(lat["p50"]), _ms(lat["p99"]), _ms(lat["max"])))
+    return out
+
+
+def _counter_lines(counters):
+    """The real-time path's nodes' own counters, as they last published them."""
+    return ["- %s counters (cumulative, last /diagnostics; zeros left out): %s" % (
+        node, ", ".join("%s %s" % kv for kv in sorted(values.items())) or "none")
+        for node, values in sorted((counters or {}).items())]
+
+
+def _trace_lines(tr):
+    """The trace marks' end-to-end latency and a table of its hops (paced5g_control.latency's)."""
+    if not tr:
+        return []
+    e2e = tr["end_to_end"]
+    out = ["- odometry-to-command from the edge nodes' timing marks (edge tunnel odom_rx -> cmd_out, %d steps): %s" % (
+        tr["steps"], "p50 %s, p99 %s, max %s (%d joined)" % (_ms(e2e["p50"]), _ms(e2e["p99"]), _ms(e2e["max"]), e2e["n"])
+        if e2e else "n/a (marks missing)")]
+    out += ["", "| hop | p50 (ms) | p99 (ms) | mean (ms) | samples |", "|---|---|---|---|---|"]
+    for name, h in tr["hops"].items():
+        out.append("| %s | %s | %s | %s | %d |" % (name, num(h["p50"], 1e3, 2), num(h["p99"], 1e3, 2),
+                                                   num(h["mean"], 1e3, 2), h["count"]))
     return out
 
 
@@ -176,22 +205,30 @@ def _throw_table(m):
 def run_details(run, m):
     """The "Per run" subsection of one run."""
     return (["### %s" % run.name, ""] + _run_header(m) + _error_lines(m) + _delay_lines(m["delay"])
-            + _command_lines(m["commands"]) + _solver_lines(m["solver_stats"], m["edge_latency"]) + _throw_table(m))
+            + _command_lines(m["commands"]) + _solver_lines(m["solver_stats"], m["edge_latency"], m.get("fallback"))
+            + _counter_lines(m.get("counters")) + _trace_lines(m.get("trace_latency")) + _throw_table(m))
 
 
 def _resource_summary(runs):
     md = ["", "## CPU and memory per process", "",
           "CPU over the flight in %% of one core (the machine has %d); peak RSS since the process "
-          "started. `edge/*` is the edge graph (its master included when the runner started it)." % os.cpu_count(),
-          "", "| run | edge CPU % | edge peak RSS sum (MiB) | all CPU % | busiest processes |", "|---|---|---|---|---|"]
+          "started. The edge stack is `edge/*`, the edge graph's launch (its five nodes and roslaunch); "
+          "its master (`roscore_edge/*`, when the runner started it) is shown apart. \"Others\" is what the "
+          "rest of the machine used meanwhile (its /proc/stat minus this run's processes; steal: its "
+          "hypervisor's): a run timed beside a large one was timed on a busy machine." % os.cpu_count(),
+          "", "| run | edge stack CPU % | edge roscore CPU % | edge peak RSS sum (MiB) | all CPU % | others CPU % "
+          "| steal % | busiest processes |", "|---|---|---|---|---|---|---|---|"]
     for run in runs:
         rows = [r for r in run.meta["resources"] if isinstance(r, dict)]
-        edge = [r for r in rows if str(r.get("process", "")).startswith(("edge/", "roscore_edge/"))]
+        edge = [r for r in rows if str(r.get("process", "")).startswith((L.EDGE_PREFIX, L.MASTER_PREFIX))]
+        cpu = L.edge_cpu(rows) or {"edge": 0.0, "master": 0.0}
         top = sorted(rows, key=lambda r: -float(r.get("cpu_percent", 0)))[:4]
-        md.append("| %s | %.1f | %.0f | %.1f | %s |" % (
-            run.name, sum(float(r.get("cpu_percent", 0)) for r in edge),
+        load = L.machine_load(run.meta.get("machine"), rows) or {}
+        md.append("| %s | %.1f | %.1f | %.0f | %.1f | %s | %s | %s |" % (
+            run.name, cpu["edge"], cpu["master"],
             sum(float(r.get("rss_peak_mib", 0)) for r in edge),
-            sum(float(r.get("cpu_percent", 0)) for r in rows),
+            sum(float(r.get("cpu_percent", 0)) for r in rows), num(load.get("others"), digits=1),
+            num(load.get("steal"), digits=1),
             ", ".join("%s %.0f%%" % (r.get("process"), float(r.get("cpu_percent", 0))) for r in top)))
     return md
 

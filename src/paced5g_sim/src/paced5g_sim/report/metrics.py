@@ -12,13 +12,15 @@ import collections
 import numpy as np
 
 from paced5g_msgs.modes import MODE_NAMES
+from paced5g_sim.report import loop as L
 from paced5g_sim.report import timeseries as T
 from paced5g_sim.report.link import link_delays
 from paced5g_sim.report.run import RECOVERY_TOL, Run, load_run, most_common
 
 __all__ = ["Run", "load_run", "tracking_series", "tracking_rms", "estimation_series", "estimation_rms",
            "obstacle_distance_series", "throws", "obstacle_min_distance", "recovery_time", "delay_summary",
-           "command_rate", "solver_summary", "edge_latency"]
+           "command_rate", "solver_summary", "fallback_summary", "edge_latency", "trace_latency", "odom_to_command",
+           "edge_cpu", "machine_load", "node_counters"]
 
 
 def _as_run(run):
@@ -221,21 +223,70 @@ def command_rate(run, window=None):
     return out
 
 
-def solver_summary(run, window=None):
-    """Solve time [s] percentiles, deadline misses, success share and modes from /mpc/diagnostics."""
-    run = _as_run(run)
+def _diagnostics_steps(run, window):
+    """(/mpc/diagnostics series, mask of its steps inside ``window``; every step when none is), or
+    (None, None) without it."""
     d = run.get("mpc/diagnostics")
     if d is None or not len(d["t"]):
-        return None
+        return None, None
     sel = T.in_window(d["t"], _window(run, window))
     if not sel.any():
         sel = np.ones(len(d["t"]), dtype=bool)
+    return d, sel
+
+
+def solver_summary(run, window=None):
+    """Solve time [s] percentiles, deadline misses, success share and modes from /mpc/diagnostics."""
+    run = _as_run(run)
+    d, sel = _diagnostics_steps(run, window)
+    if d is None:
+        return None
     modes = collections.Counter(MODE_NAMES.get(int(m), str(int(m))) for m in d["mode"][sel])
     return {"solve_time": T.percentiles(d["solve_time"][sel], (50, 95, 99)), "steps": int(sel.sum()),
             "deadline_missed": int(np.sum(d["deadline_missed"][sel] > 0.5)),
             "deadline_miss_share": float(np.mean(d["deadline_missed"][sel] > 0.5)),
             "success_share": float(np.mean(d["success"][sel] > 0.5)), "modes": dict(modes),
             "solver": run.solver}
+
+
+def fallback_summary(run, window=None):
+    """Fallback steps (report.loop: mode not solved or health not OPTIMAL) of /mpc/diagnostics inside
+    ``window``: {"steps", "fallback", "share", "causes": {"timeout": n, "busy": n, ...}}, or None."""
+    run = _as_run(run)
+    d, sel = _diagnostics_steps(run, window)
+    if d is None:
+        return None
+    keep = np.nonzero(sel)[0]
+    health = d["health"][sel] if "health" in d else None
+    return L.fallback_summary(d["mode"][sel], health, [d["status"][i] for i in keep],
+                              [d["solver"][i] for i in keep])
+
+
+def edge_cpu(run):
+    """The edge stack's CPU over the flight [% of one core] (report.loop.edge_cpu on run.yaml's
+    ``resources``), or None where the run has no such measurement."""
+    return L.edge_cpu(_as_run(run).meta.get("resources"))
+
+
+def machine_load(run):
+    """The machine's CPU over the flight besides the run's own processes (report.loop.machine_load on
+    run.yaml's ``machine`` and ``resources``), or None."""
+    run = _as_run(run)
+    return L.machine_load(run.meta.get("machine"), run.meta.get("resources"))
+
+
+def node_counters(run, nodes=("mpc", "optimizer")):
+    """The last values the ``nodes`` published on the 1 Hz ``/diagnostics`` (cumulative since each
+    node's start: timeouts, late answers, gc pauses, real-time threads, ...), the zero ones left
+    out: {node: {key: value string}}; nodes without a status are absent."""
+    d = _as_run(run).get("diagnostics")
+    last = {}
+    for status in (d["status"] if d is not None else []):
+        for node, values in status.items():
+            if node in nodes:
+                last[node] = values
+    return {node: {k: v for k, v in values.items() if v not in ("0", "0.0", "", "False")}
+            for node, values in last.items()}
 
 
 def edge_latency(run, window=None):
@@ -254,3 +305,46 @@ def edge_latency(run, window=None):
     ok = idx >= 0
     lat = cmd["bag_t"][sel][ok] - recv[idx[ok]]
     return T.percentiles(lat, (50, 99))
+
+
+def trace_latency(run, window=None):
+    """Exact latencies from the edge nodes' timing marks (``<run dir>/trace``, joined per command by
+    paced5g_control.latency), for the commands stamped inside ``window``: {"steps", "end_to_end":
+    percentiles of the edge tunnel's odometry receipt (odom_rx) to its send of the command (cmd_out)
+    [s] (None when those marks are missing), "hops": {hop: {"count", "p50", "p99", "mean"}}}; None
+    without marks (or without paced5g_control, on a machine that has only the bags)."""
+    run = _as_run(run)
+    directory = run.trace_dir()
+    if directory is None:
+        return None
+    try:
+        from paced5g_control import latency
+    except ImportError:
+        return None
+    lo, hi = _window(run, window)
+    rows = [r for r in latency.commands(latency.load(directory))
+            if (lo is None or r["cmd"] * 1e-9 >= lo) and (hi is None or r["cmd"] * 1e-9 <= hi)]
+    if not rows:
+        return None
+    return {"steps": len(rows), "end_to_end": T.percentiles([r[latency.END_TO_END] for r in rows
+                                                            if r[latency.END_TO_END] is not None], (50, 99)),
+            "hops": {name: dict(h._asdict()) for name, h in latency.summarize(rows).items()}}
+
+
+TRACE_SOURCE = "trace marks, edge tunnel odom_rx -> cmd_out"
+BAG_SOURCE = "bag times, approximate"   # the recorder's receipt of a command minus its state's arrival
+
+
+_UNSET = object()
+
+
+def odom_to_command(run, window=None, trace=_UNSET):
+    """The edge's odometry-to-command latency the targets check: the trace marks' end-to-end when
+    the run has them (``trace``: its :func:`trace_latency`, if already computed), else the bag
+    approximation of :func:`edge_latency`. Percentiles [s] plus "source" (which one), or None."""
+    run = _as_run(run)
+    tr = trace_latency(run, window) if trace is _UNSET else trace
+    if tr is not None and tr["end_to_end"] is not None:
+        return dict(tr["end_to_end"], source=TRACE_SOURCE, kind="trace")
+    lat = edge_latency(run, window)
+    return None if lat is None else dict(lat, source=BAG_SOURCE, kind="bag")

@@ -6,6 +6,8 @@ A run directory holds (every file optional except at least one bag):
   the mission records"). Other ``*.bag`` files are read too, their role (edge/onboard) taken
   from the name or topics.
 - ``link.json``: the link emulator's counters (:mod:`paced5g_sim.report.link`).
+- ``trace/*.csv``: the edge nodes' timing marks (paced5g_msgs.trace), joined by
+  paced5g_control.latency into the exact odometry-to-command latency.
 - ``run.yaml``: written by the mission runner. Schema (every field optional):
 
   ============== ======================================= =====================================
@@ -25,6 +27,7 @@ A run directory holds (every file optional except at least one bag):
   hold           take-off hold [s] (only used when the   the reference's first movement
                  reference never moves, e.g. hover)
   link           the link counters (as link.json)        link.json
+  resources      per process CPU % and peak RSS          (not computed: no edge CPU)
   ============== ======================================= =====================================
 
   Keys may also sit under a nested ``spec:`` mapping (the mission runner writes its run
@@ -179,6 +182,12 @@ class Run:
                         break
             self._cache["ball"] = res
         return self._cache["ball"]
+
+    def trace_dir(self):
+        """``<run dir>/trace`` when it holds timing marks (the mission runner's edge nodes write them,
+        paced5g_msgs.trace), else None."""
+        d = os.path.join(self.source, "trace") if self.source and os.path.isdir(self.source) else None
+        return d if d and glob.glob(os.path.join(d, "*.csv")) else None
 
     # ---- metadata --------------------------------------------------------------------------
     def number(self, key):

@@ -5,6 +5,7 @@ The targets are a benchmark printed in the report, not CI gates: a miss is shown
 from __future__ import annotations
 
 from paced5g_sim.report.fmt import met, num
+from paced5g_sim.report.loop import causes_text
 
 # Paper Table II (hardware flight, ~67 ms closed-loop delay), centimetres.
 PAPER_TABLE2 = {
@@ -19,6 +20,8 @@ TARGET_RATIO = 5.0
 TARGET_TAU_REL = 0.10
 TARGET_RATE, TARGET_RATE_TOL = 30.0, 2.0
 TARGET_MISS_SHARE = 0.005
+TARGET_FALLBACK_SHARE = 0.01
+TARGET_EDGE_CPU = 35.0  # [% of one core] the edge stack of one drone
 TARGET_LAT_P50, TARGET_LAT_P99 = 0.010, 0.020
 TARGET_RECOVERY = 2.0  # [s]
 
@@ -74,8 +77,21 @@ def _delay_rows(name, d):
     return rows
 
 
+def fallback_row(name, fb):
+    """The fallback target's row of a run's report.loop fallback summary ``fb``."""
+    return ("%s: fallback steps < %g%% (mode not solved or health not OPTIMAL)" % (name, 100 * TARGET_FALLBACK_SHARE),
+            "%d of %d (%.2f%%): %s" % (fb["fallback"], fb["steps"], 100 * fb["share"], causes_text(fb["causes"])),
+            met(fb["share"] < TARGET_FALLBACK_SHARE))
+
+
+def edge_cpu_row(name, cpu):
+    """The edge CPU target's row of a run's report.loop edge CPU ``cpu``."""
+    return ("%s: edge stack CPU <= %g %% of one core (edge graph's processes, roscore apart)" % (name, TARGET_EDGE_CPU),
+            "%.1f %% (roscore %.1f %%)" % (cpu["edge"], cpu["master"]), met(cpu["edge"] <= TARGET_EDGE_CPU))
+
+
 def _loop_rows(name, m):
-    """Command rate, deadline misses and the edge's odometry-to-command latency."""
+    """Command rate, deadline misses, fallback steps, the edge's odometry-to-command latency and CPU."""
     rows = []
     rate = (m["commands"].get("edge") or {}).get("mean")
     if rate is not None:
@@ -86,11 +102,15 @@ def _loop_rows(name, m):
         rows.append(("%s: deadline misses < 0.5%%" % name, "%d of %d (%.2f%%)" % (
             ss["deadline_missed"], ss["steps"], 100 * ss["deadline_miss_share"]),
             met(ss["deadline_miss_share"] < TARGET_MISS_SHARE)))
-    lat = m["edge_latency"]
+    if m.get("fallback") is not None:
+        rows.append(fallback_row(name, m["fallback"]))
+    lat = m.get("odom_to_command")
     if lat is not None:
-        rows.append(("%s: odometry-to-command at the edge p50 <= 10 ms, p99 <= 20 ms (from bag times)" % name,
+        rows.append(("%s: odometry-to-command at the edge p50 <= 10 ms, p99 <= 20 ms (from %s)" % (name, lat["source"]),
                      "%s / %s" % (num(lat["p50"], 1e3, 1, " ms"), num(lat["p99"], 1e3, 1, " ms")),
                      met(lat["p50"] <= TARGET_LAT_P50 and lat["p99"] <= TARGET_LAT_P99)))
+    if m.get("edge_cpu") is not None:
+        rows.append(edge_cpu_row(name, m["edge_cpu"]))
     return rows
 
 
