@@ -36,7 +36,11 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/mpc.yaml", "paced5g_control", "mpc"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/mpc.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "mpc"]
+          securityContext:
+            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
+            capabilities:
+              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/mpc"]
@@ -55,9 +59,12 @@ spec:
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
+          # CPU: requests ~2x the measured mean (~6 % of a core in flight), limit one CPU, never less:
+          # a quota below it throttles a burst of steps for the rest of a 100 ms CFS period
+          # (k8s/README.md, "Resources")
           resources:
             requests:
-              cpu: 250m
+              cpu: 120m
               memory: 192Mi
             limits:
               cpu: "1"

@@ -1,5 +1,6 @@
-# Serves optimizer/solve with the solver precompiled into the image. requests == limits: Guaranteed
-# QoS, so a static CPU manager can pin it and the solve is not CFS-throttled.
+# Serves optimizer/solve with the solver precompiled into the image. CPU: requests ~2x the measured
+# mean (~9-10 % of a core in flight), limit one CPU (the solve runs in one thread: never throttled);
+# not Guaranteed, so N drones do not pin N mostly idle cores (k8s/README.md, "Resources").
 apiVersion: v1
 kind: Service
 metadata:
@@ -59,13 +60,17 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "paced5g_control", "optimizer"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/optimizer.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "optimizer"]
           env:
             - name: PACED5G_SOLVER_CACHE
               value: /var/cache/paced5g/solver-cache
           volumeMounts:
             - name: solver-cache
               mountPath: /var/cache/paced5g/solver-cache
+          securityContext:
+            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
+            capabilities:
+              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/optimizer"]
@@ -86,7 +91,7 @@ spec:
             failureThreshold: 3
           resources:
             requests:
-              cpu: "1"
+              cpu: 200m
               memory: 1Gi
             limits:
               cpu: "1"

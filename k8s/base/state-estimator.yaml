@@ -36,7 +36,11 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/estimator.yaml", "paced5g_control", "state_estimator"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/estimator.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "state_estimator"]
+          securityContext:
+            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
+            capabilities:
+              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/state_estimator"]

@@ -36,7 +36,7 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/trajectory.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/estimator.yaml", "paced5g_control", "trajectory_generator"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/trajectory.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/estimator.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "trajectory_generator"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/trajectory_generator"]

@@ -56,7 +56,7 @@ spec:
         - name: ros
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
-          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/edge.yaml", "paced5g_tunnel", "udp_tunnel", "_role:=edge", "_key_file:=/etc/paced5g/tunnel-key/tunnel.key"]
+          args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/edge.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_tunnel", "udp_tunnel", "_role:=edge", "_key_file:=/etc/paced5g/tunnel-key/tunnel.key"]
           ports:
             - name: tunnel
               containerPort: 47000

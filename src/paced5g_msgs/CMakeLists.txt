@@ -22,3 +22,6 @@ add_service_files(FILES SolveMpc.srv)
 generate_messages(DEPENDENCIES geometry_msgs std_msgs)
 
 catkin_package(CATKIN_DEPENDS geometry_msgs message_runtime std_msgs)
+
+# config/realtime.yaml: the real-time settings every control-path node reads (paced5g_msgs.realtime)
+install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})

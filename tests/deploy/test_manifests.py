@@ -228,13 +228,19 @@ def test_each_pod_loads_its_own_parameters(rendered, node):
     assert node in keys, "no file the %s pod loads has its node key (%s)" % (node, sorted(keys))
 
 
+# Process-wide settings every node of the control path reads by relative name (paced5g_msgs.realtime),
+# loaded by every launch file of the edge and so by every node pod.
+PROCESS_WIDE = ["realtime.yaml"]
+
+
 @pytest.mark.parametrize("node", ["trajectory_generator", "state_estimator", "mpc", "optimizer"])
 def test_each_control_pod_loads_exactly_the_files_its_node_reads(rendered, node):
     """The sections a control node reads (paced5g_control.config_files.NODE_SECTIONS) decide its
-    --params files: none missing (a silent default), none extra (a fact read by nobody)."""
+    --params files, with the process-wide ones: none missing (a silent default), none extra (a fact
+    read by nobody)."""
     params = pytest.importorskip("paced5g_control.config_files")
     files = _loaded_by_pods(rendered["k8s/base"])[node]
-    assert sorted(files) == sorted(params.node_files(node)), node
+    assert sorted(files) == sorted(params.node_files(node) + PROCESS_WIDE), node
 
 
 def _launch_loads(path):

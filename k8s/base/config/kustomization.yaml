@@ -10,4 +10,5 @@ configMapGenerator:
       - mpc.yaml
       - nmpc.yaml
       - optimizer.yaml
+      - realtime.yaml
       - trajectory.yaml

@@ -18,6 +18,8 @@
   <rosparam command="load" file="$(find paced5g_control)/config/optimizer.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/mpc.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/trajectory.yaml"/>
+  <!-- realtime (paced5g_msgs.realtime): SCHED_FIFO for the 30 Hz path's threads where permitted, gc.freeze -->
+  <rosparam command="load" file="$(find paced5g_msgs)/config/realtime.yaml"/>
 
   <param if="$(eval predictor != '')" name="state_estimator/predictor" value="$(arg predictor)"/>
   <param if="$(eval compensation != '')" name="state_estimator/compensation" value="$(arg compensation)"/>

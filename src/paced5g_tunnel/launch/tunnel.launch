@@ -22,6 +22,8 @@
 
   <!-- config files are keyed by node name, so they load at the launch root -->
   <rosparam command="load" file="$(arg config)"/>
+  <!-- the real-time settings of the control path (paced5g_msgs.realtime), read by relative name -->
+  <rosparam command="load" file="$(find paced5g_msgs)/config/realtime.yaml"/>
   <!-- set only when off, so an edge launch puts exactly the pods' parameters on the master -->
   <param unless="$(arg master_watch)" name="master_watch/enabled" value="false"/>
   <node pkg="paced5g_tunnel" type="udp_tunnel" name="udp_tunnel" output="$(arg output)" required="$(arg required)"

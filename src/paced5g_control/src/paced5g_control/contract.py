@@ -59,26 +59,38 @@ class MpcResult:
 
 
 class Plan:
-    """The last solved input sequence and how many steps of it have been used since."""
+    """The last solved input sequence, the step it was solved for, and the last of its inputs used.
+
+    ``step`` is the MPC's step number the plan was solved for (its input 0 belongs to that step);
+    a fallback at step ``n`` takes input ``n - step``, so a plan that became known only some steps
+    after its own (a late optimizer answer) is shifted by the steps since, not by the fallbacks
+    flown from it. Without a step number each fallback takes the next input. ``late``: the plan
+    came from a late answer."""
 
     def __init__(self):
         self.U = None
         self.X = None
         self.age = 0
+        self.step = None
+        self.late = False
 
-    def set(self, U, X):
+    def set(self, U, X, step=None, late=False):
         self.U, self.X, self.age = np.array(U, dtype=float), np.array(X, dtype=float), 0
+        self.step, self.late = step, bool(late)
 
-    def next_shifted(self):
-        """The input for the next step of the stored plan and the positions from there on, or
-        (None, None) when it is used up."""
+    def next_shifted(self, step=None):
+        """The input for step ``step`` (None: the next step) of the stored plan and the positions
+        from there on, or (None, None) when it is used up. Never an input already used."""
         if self.U is None:
             return None, None
-        self.age += 1
-        if self.age >= len(self.U):
+        k = self.age + 1
+        if step is not None and self.step is not None:
+            k = max(k, int(step) - int(self.step))
+        self.age = k
+        if k >= len(self.U):
             self.U = self.X = None
             return None, None
-        return self.U[self.age], self.X[self.age:]
+        return self.U[k], self.X[k:]
 
 
 def clip_command(u, u_prev, cfg):
@@ -91,10 +103,11 @@ def clip_command(u, u_prev, cfg):
     return u
 
 
-def fallback_command(plan, u_prev, hover, cfg):
-    """(u, mode, predicted positions or None): the shifted plan while it lasts, then hover,
-    approached within the rate bounds around ``u_prev``."""
-    u, X = plan.next_shifted()
+def fallback_command(plan, u_prev, hover, cfg, step=None):
+    """(u, mode, predicted positions or None): the shifted plan while it lasts (its input for
+    step number ``step``, :meth:`Plan.next_shifted`), then hover, approached within the rate
+    bounds around ``u_prev``."""
+    u, X = plan.next_shifted(step)
     if u is not None and np.all(np.isfinite(u)):
         return clip_command(u, u_prev, cfg), MODE_SHIFTED, X[:, 0:3]
     return clip_command(hover, u_prev, cfg), MODE_HOVER, None

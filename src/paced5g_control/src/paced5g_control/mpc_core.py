@@ -32,6 +32,20 @@ plan shifted by the steps since, then hover. The optimizer keeps no plan of its 
 the input that balances gravity and the latest state's disturbance estimate d, so a fallback
 does not sink a drone heavier than the model.
 
+A late answer is not wasted: the mpc never waits for a call that outlived ``time_budget``
+(bounded_call), but when that call's answer comes in, :meth:`MpcCore.late_answer` makes it the
+plan the fallback shifts from, if it is solved and newer than the plan held (counted
+``late_answer_adopted``; each command then flown from it ``late_answer_used``). Every request
+carries the number of the step it was made for (``info["tag"]`` of :meth:`MpcCore.prepare`), and
+a plan's inputs are indexed by steps since its own step, so a plan solved for step k and known at
+step k + 2 gives that step its input 2. Its age for the health rule is the time since its own
+step's stamp, as for any plan.
+
+Every command sent without a solve of its own step says why in :attr:`MpcCore.cause` (copied into
+MpcDiagnostics.status, whose first word the report reads): the counter of its failure,
+``optimizer_timeout``, ``optimizer_busy``, ``optimizer_failure``, ``optimizer_unsolved``,
+``state_stale``, ``no_state``, ``no_reference``; "" for a solved step.
+
 Health (ControlStamped.health, docs/interfaces.md "Edge health"): every command sent is OPTIMAL
 (solved this step on a fresh state), DEGRADED (the shifted plan, at most ``blind_after`` old, on a
 fresh state) or BLIND (hover, a stale state, an older plan). BLIND commands are still sent (the
@@ -96,7 +110,8 @@ COUNTERS = ("steps", "sent", "no_state", "no_reference", "state_invalid", "state
             "optimizer_timeout", "optimizer_busy", "deadline_missed", "not_started", "mode_optimal", "mode_shifted", "mode_hover",
             "mode_uncompensated", "reference_future", "reference_resync", "state_future", "state_resync",
             "obstacle_future", "obstacle_resync", "clock_offset_used", "uplink_delay_implausible",
-            "optimizer_abandoned", "health_optimal", "health_degraded", "health_blind")
+            "optimizer_abandoned", "health_optimal", "health_degraded", "health_blind",
+            "late_answer_adopted", "late_answer_used", "late_answer_superseded", "late_answer_unusable")
 
 
 class Resync:
@@ -142,6 +157,10 @@ def sample_reference(ref, t0, dt, n, max_extrapolation):
     m = P.shape[0]
     t = t0 + dt * np.arange(n)
     t_end = (m - 1) * ref.dt
+    if m >= 2 and t[0] >= 0.0 and t[-1] <= t_end:      # the usual step: all inside, one interpolation
+        i = np.minimum((t / ref.dt).astype(int), m - 2)
+        s = ((t - i * ref.dt) / ref.dt)[:, None]
+        return _hermite(P[i], V[i], P[i + 1], V[i + 1], A[i], A[i + 1], ref.dt, s) + (0, 0)
     lo, hi = -max_extrapolation, t_end + max_extrapolation
     clamped = (t < lo) | (t > hi)
     tc = np.clip(t, lo, hi)
@@ -181,6 +200,9 @@ class MpcCore:
         self.seq = 0
         self.plan = Plan()            # last solved plan, for the fallback
         self.plan_stamp = None        # stamp [s edge] of the step that solved it
+        self.plan_step = None         # number of that step (the newest solved plan known, used up or not)
+        self.step_number = 0          # number of the current step (prepare counts them)
+        self.cause = ""               # why the current step's command is not solved ("" if it is)
         self.plan_age = math.inf      # age of the plan behind the last command sent [s] (0: solved then)
         self.compensated = True       # the state of the current step's request was predicted
         self.fresh = False            # the current step built a request: its state is fresh
@@ -286,20 +308,23 @@ class MpcCore:
         """(MpcRequest or None, info dict). None with info['send'] False: send nothing yet;
         None with info['send'] True: send the fallback (:meth:`finish` with result None).
         info: reason, tau, reference_offset (the edge time the state refers to minus the
-        reference's stamp), send."""
+        reference's stamp), send, tag (step number, ``now``: what :meth:`late_answer` takes back
+        with a late answer to this step's request)."""
         self.count("steps")
-        self.now, self.fresh = now, False
-        info = {"reason": "", "tau": 0.0, "reference_offset": 0.0, "send": True}
+        self.step_number += 1
+        self.now, self.fresh, self.cause = now, False, ""
+        info = {"reason": "", "tau": 0.0, "reference_offset": 0.0, "send": True, "tag": (self.step_number, now)}
         if self.state is None or self.reference is None:
             info.update(reason="no_state" if self.state is None else "no_reference", send=self.u_prev is not None)
             self.count(info["reason"])
+            self.cause = info["reason"]
             return None, info
         st, ref, c = self.state, self.reference, self.nmpc
         info["tau"] = st.tau
         age = now - st.made_at           # (a state made in the future, taken without an arrival check: not fresh)
         if age > self.cfg.state_max_age or -age > self.cfg.state_future_tolerance:
             self.count("state_stale")
-            info["reason"] = "state_stale"
+            info["reason"] = self.cause = "state_stale"
             return None, info
         t_x = self.state_time(st)
         offset = t_x - ref.stamp
@@ -349,19 +374,26 @@ class MpcCore:
         u, failure = self._solved_input(result, failure)
         if failure:
             self.count(failure)
+        if u is None:
+            self.cause = failure or self.cause or "fallback"
         if self.u_prev is None and u is None:
             self.count("not_started")
             return MpcOutput(None, None, None, None)
-        hover = self.model.hover_input(self.disturbance())
+        hover = None                    # only when needed (a step that solves never does, after the first)
+        if self.u_prev is None or u is None:
+            hover = self.model.hover_input(self.disturbance())
         u_prev = self.u_prev if self.u_prev is not None else hover
         if u is not None:
             mode = MODE_OPTIMAL if self.compensated else MODE_UNCOMPENSATED
             u = clip_command(u, u_prev, self.nmpc)
-            self._keep_plan(result)
-            self.plan_stamp, self.plan_age = self.now, 0.0
+            self.predicted = self._keep_plan(result, self.step_number)
+            self.plan_stamp, self.plan_step, self.plan_age = self.now, self.step_number, 0.0
             health = HEALTH_OPTIMAL if self.fresh else HEALTH_BLIND
         else:
-            u, mode, self.predicted = fallback_command(self.plan, u_prev, hover, self.nmpc)
+            late = self.plan.late
+            u, mode, self.predicted = fallback_command(self.plan, u_prev, hover, self.nmpc, self.step_number)
+            if late and mode == MODE_SHIFTED:
+                self.count("late_answer_used")
             known = self.plan_stamp is not None and self.now is not None
             self.plan_age = self.now - self.plan_stamp if known else math.inf
             recent = mode == MODE_SHIFTED and self.plan_age <= self.cfg.blind_after
@@ -386,18 +418,40 @@ class MpcCore:
             return None, "optimizer_failure"
         return u, failure
 
-    def _keep_plan(self, result):
-        """Store a solved answer's plan for the fallback (positions zero when it sent none); a
-        solved answer without a plan leaves none, so a later fallback is hover, never a plan
-        that has fallen out of step with the commands sent since."""
+    def _keep_plan(self, result, step, late=False):
+        """Store a solved answer's plan, solved for step number ``step``, for the fallback
+        (positions zero when it sent none); a solved answer without a plan leaves none, so a later
+        fallback is hover, never a plan that has fallen out of step with the commands sent since.
+        Returns its predicted positions (K, 3) or None."""
         pos = result.predicted_positions
-        self.predicted = None if pos is None else np.asarray(pos, dtype=float).reshape(-1, 3)
+        predicted = None if pos is None else np.asarray(pos, dtype=float).reshape(-1, 3)
         if result.u_plan is not None and len(result.u_plan):
             plan = np.asarray(result.u_plan, dtype=float).reshape(-1, NU)
-            X = np.zeros((plan.shape[0] + 1, 3)) if self.predicted is None else self.predicted
-            self.plan.set(plan, X)
+            X = np.zeros((plan.shape[0] + 1, 3)) if predicted is None else predicted
+            self.plan.set(plan, X, step, late)
         else:
             self.plan = Plan()
+        return predicted
+
+    def late_answer(self, result, tag):
+        """An optimizer answer (MpcResult) that came after its step's deadline, to the request of
+        the step ``tag`` = (step number, stamp) (:meth:`prepare`'s ``info["tag"]``): kept as the
+        plan the fallback shifts from when it is solved with a plan and newer than the plan held.
+        Returns True if kept. Call it before the next :meth:`prepare` (or between prepare and
+        finish): the step that finds it shifts from it at once."""
+        step, stamp = tag
+        u, _ = self._solved_input(result, "")
+        if u is None or result.u_plan is None or not len(result.u_plan) \
+                or not np.all(np.isfinite(np.asarray(result.u_plan, dtype=float))):
+            self.count("late_answer_unusable")
+            return False
+        if self.plan_step is not None and step <= self.plan_step:
+            self.count("late_answer_superseded")
+            return False
+        self._keep_plan(result, step, late=True)
+        self.plan_stamp, self.plan_step = stamp, step
+        self.count("late_answer_adopted")
+        return True
 
     def end_step(self, started, ended):
         """Deadline accounting: True (and counted) if the step took longer than its period."""

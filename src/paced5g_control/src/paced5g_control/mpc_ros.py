@@ -3,12 +3,19 @@
 Needs the generated message modules (genpy) but no master: importable wherever the workspace
 is built. Times are converted to float seconds on the way in and back on the way out. The
 SolveMpc service carries flat row-major float64 arrays (one block each way instead of 61
-reference points and their sub-messages): they are filled from and read into numpy arrays.
-:class:`OptimizerClient` is the mpc's side of that service.
+reference points and their sub-messages); both nodes use it through :data:`SOLVE_MPC`, the
+service with rospy.numpy_msg's request and response classes, whose arrays go on the wire as one
+block copy from numpy and come off it as numpy views of the received bytes (no per-element
+Python floats either way; the same wire format, so either side may use the plain classes).
+:func:`reference_from_bytes` reads a serialised ReferenceHorizon straight into arrays (the
+genpy message is a tree of 4 objects per point). :class:`OptimizerClient` is the mpc's side of
+the service.
 """
 import math
+import struct
 import threading
 import time
+import warnings
 
 import numpy as np
 import rospy
@@ -17,10 +24,30 @@ from paced5g_control.bounded_call import BoundedCall
 from paced5g_control.contract import MpcRequest, MpcResult
 from paced5g_control.model import NU, NX
 from paced5g_control.mpc_core import ReferenceInput, StateInput
-from paced5g_msgs.msg import ControlStamped, MpcDiagnostics
+from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon
 from paced5g_msgs.srv import SolveMpc, SolveMpcRequest, SolveMpcResponse
 
 FRAME = "world"
+
+# rospy.numpy_msg's generated code writes arrays with ndarray.tostring (gone in NumPy 2): the plain
+# classes there, with list conversions.
+NUMPY_WIRE = hasattr(np.ndarray, "tostring")
+
+
+def _numpy_service():
+    if not NUMPY_WIRE:
+        return SolveMpc
+    from rospy.numpy_msg import numpy_msg
+
+    return type("SolveMpcNumpy", (), {"_type": SolveMpc._type, "_md5sum": SolveMpc._md5sum,
+                                      "_request_class": numpy_msg(SolveMpcRequest),
+                                      "_response_class": numpy_msg(SolveMpcResponse)})
+
+
+SOLVE_MPC = _numpy_service()                 # the service class both nodes use
+# NumPy >= 1.19 warns on every tostring of those generated classes (ignored by default, still a call)
+warnings.filterwarnings("ignore", message=r"tostring\(\) is deprecated", category=DeprecationWarning)
+Request, Response = SOLVE_MPC._request_class, SOLVE_MPC._response_class
 
 
 def _sec(t):
@@ -38,9 +65,20 @@ def _xyz(v):
     return [v.x, v.y, v.z]
 
 
+_EMPTY = np.zeros(0)
+
+
 def _flat(a):
     """An array as the list of floats a float64[] field takes (empty for None)."""
     return [] if a is None else np.asarray(a, dtype=float).reshape(-1).tolist()
+
+
+def _wire(a):
+    """An array as a float64[] field of the :data:`SOLVE_MPC` classes: a flat float64 numpy array
+    (with NUMPY_WIRE), else a list."""
+    if not NUMPY_WIRE:
+        return _flat(a)
+    return _EMPTY if a is None else np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
 
 
 def _rows(values, width):
@@ -65,21 +103,55 @@ def reference_from_msg(msg):
     return ReferenceInput(_sec(msg.header.stamp), float(msg.dt), pva[:, 0:3], pva[:, 3:6], pva[:, 6:9])
 
 
+# The ReferenceHorizon layout reference_from_bytes reads (Header, float64 dt, string shape, then
+# per point 9 float64: position, velocity, acceleration); another definition takes the genpy path.
+REFERENCE_MD5 = "800cc5db38d1bdcea562bf8d91817a67"
+_HEADER = struct.Struct("<4I")          # seq, stamp secs, nsecs, len(frame_id)
+_F8 = struct.Struct("<d")
+_U4 = struct.Struct("<I")
+
+
+def reference_from_bytes(buf):
+    """A serialised ReferenceHorizon (the bytes of a rospy.AnyMsg) -> (ReferenceInput, stamp as
+    genpy Time secs/nsecs pair), the same numbers as :func:`reference_from_msg` without building
+    its genpy objects. Raises ValueError on bytes that are not one whole ReferenceHorizon."""
+    if ReferenceHorizon._md5sum != REFERENCE_MD5:
+        msg = ReferenceHorizon().deserialize(buf)
+        return reference_from_msg(msg), (msg.header.stamp.secs, msg.header.stamp.nsecs)
+    try:
+        _seq, secs, nsecs, n = _HEADER.unpack_from(buf, 0)
+        off = _HEADER.size + n
+        dt = _F8.unpack_from(buf, off)[0]
+        off += 8
+        off += 4 + _U4.unpack_from(buf, off)[0]
+        m = _U4.unpack_from(buf, off)[0]
+        off += 4
+    except struct.error as e:
+        raise ValueError("ReferenceHorizon: %s" % e) from None
+    if off + 72 * m != len(buf):
+        raise ValueError("ReferenceHorizon: %d bytes for %d points, expected %d" % (len(buf), m, off + 72 * m))
+    pva = np.frombuffer(buf, dtype="<f8", count=9 * m, offset=off).reshape(m, 9)
+    stamp = float(secs) + float(nsecs) / 1e9          # genpy's Time.to_sec
+    return ReferenceInput(stamp, float(dt), pva[:, 0:3], pva[:, 3:6], pva[:, 6:9]), (secs, nsecs)
+
+
 def request_to_msg(req, stamp):
-    """MpcRequest (from MpcCore.prepare) -> SolveMpcRequest stamped ``stamp`` [s edge]."""
-    m = SolveMpcRequest()
+    """MpcRequest (from MpcCore.prepare) -> SolveMpcRequest (:data:`SOLVE_MPC`'s) stamped
+    ``stamp``: the command's own rospy.Time (passed through, so the two stamps are equal to the
+    nanosecond), or float seconds [s edge]."""
+    m = Request()
     m.header.stamp = _time(stamp)
     m.header.frame_id = FRAME
     m.seq = int(req.seq)
-    m.x0 = _flat(req.x0)
+    m.x0 = _wire(req.x0)
     m.compensated = bool(req.compensated)
-    m.reference = _flat(np.hstack([np.asarray(a, dtype=float).reshape(-1, 3)
+    m.reference = _wire(np.hstack([np.asarray(a, dtype=float).reshape(-1, 3)
                                    for a in (req.ref_pos, req.ref_vel, req.ref_acc)]))
     m.obstacle_active = bool(req.obstacle_active)
-    m.obstacle = _flat(np.r_[req.obstacle_pos, req.obstacle_vel]) if req.obstacle_active else []
-    m.u_prev = _flat(req.u_prev)
+    m.obstacle = _wire(np.r_[req.obstacle_pos, req.obstacle_vel] if req.obstacle_active else None)
+    m.u_prev = _wire(req.u_prev)
     m.time_budget = float(req.time_budget)
-    m.disturbance = _flat(req.disturbance)
+    m.disturbance = _wire(req.disturbance)
     return m
 
 
@@ -101,12 +173,12 @@ def request_from_msg(m):
 
 
 def response_msg(res):
-    """SolveMpcResponse of the optimizer's MpcResult."""
-    r = SolveMpcResponse()
+    """SolveMpcResponse (:data:`SOLVE_MPC`'s) of the optimizer's MpcResult."""
+    r = Response()
     r.solved = bool(res.solved)
-    r.u = _flat(res.u)
-    r.u_plan = _flat(res.u_plan)
-    r.predicted_positions = _flat(res.predicted_positions)
+    r.u = _wire(res.u)
+    r.u_plan = _wire(res.u_plan)
+    r.predicted_positions = _wire(res.predicted_positions)
     r.solver, r.status, r.reason = res.solver, res.status, res.reason
     r.iterations = int(res.iterations)
     r.solve_time, r.cpu_time, r.cost = float(res.solve_time), float(res.cpu_time), float(res.cost)
@@ -166,20 +238,26 @@ class OptimizerClient:
     bounded_call.BoundedCall (late: "timeout", then "busy"; hung past ``abandon_after``:
     abandoned, the connection closed, a fresh one at once)."""
 
-    def __init__(self, service, abandon_after):
+    def __init__(self, service, abandon_after, on_worker_start=None):
+        """``on_worker_start``: run first in each call worker thread (the mpc's real-time priority)."""
         self.service = service
         self._lock = threading.Lock()      # the proxy is swapped by the caller and by the worker
         self._proxy = None
-        self.calls = BoundedCall(self._call, abandon_after, on_abandon=self.drop)
+        self.calls = BoundedCall(self._call, abandon_after, on_abandon=self.drop, on_worker_start=on_worker_start)
 
-    def solve(self, req_msg, timeout):
-        """bounded_call.Outcome of one SolveMpc call; ``value`` is the SolveMpcResponse when 'ok'."""
-        return self.calls.call(req_msg, timeout)
+    def solve(self, req_msg, timeout, tag=None):
+        """bounded_call.Outcome of one SolveMpc call; ``value`` is the SolveMpcResponse when 'ok';
+        ``tag`` comes back with the answer if it is late (:meth:`collect`)."""
+        return self.calls.call(req_msg, timeout, tag)
+
+    def collect(self):
+        """bounded_call.Late of the late call once it has ended (None: none, or still running)."""
+        return self.calls.collect()
 
     def _call(self, req_msg):
         with self._lock:
             if self._proxy is None:
-                self._proxy = rospy.ServiceProxy(self.service, SolveMpc, persistent=True)
+                self._proxy = rospy.ServiceProxy(self.service, SOLVE_MPC, persistent=True)
             proxy = self._proxy
         try:
             return proxy(req_msg)

@@ -1,4 +1,5 @@
-"""The mpc's bounded optimizer call: late answers make it busy, a hung call is abandoned, never a block."""
+"""The mpc's bounded optimizer call: late answers make it busy and come back tagged, a hung call is
+abandoned, never a block."""
 import threading
 
 import pytest
@@ -42,22 +43,72 @@ def test_an_answer_in_time_is_returned():
     peer = Peer()
     call = BoundedCall(peer, 0.5)
     out = call.call(1, LONG)
-    assert out == ("ok", "answer 1", False) and call.pending is None
+    assert out == ("ok", "answer 1", False, None) and call.pending is None
     call.close()
 
 
-def test_a_late_answer_makes_the_next_steps_busy_then_it_is_dropped():
+def test_a_late_answer_makes_the_next_steps_busy_then_comes_back_with_its_tag():
     peer, clock = Peer(), Clock()
     call = BoundedCall(peer, 0.5, clock=clock)
     peer.block.add("slow")
-    assert call.call("slow", 0.005).status == "timeout"
+    assert call.call("slow", 0.005, tag=(7, 1.25)).status == "timeout"
     clock.t = 0.4                                       # still within abandon_after
-    assert call.call(2, LONG) == ("busy", None, False)
+    assert call.collect() is None, "still running: nothing to collect, and no wait for it"
+    assert call.call(2, LONG) == ("busy", None, False, None)
     assert peer.calls == ["slow"], "nothing goes on the wire while a call is outstanding"
     peer.release.set()
-    call.pending[0].result(LONG)                        # the late answer is in
+    call.pending.future.result(LONG)                    # the late answer is in
+    assert call.collect() == ((7, 1.25), "ok", "answer slow")
+    assert call.pending is None and call.collect() is None, "handed back once"
     out = call.call(3, LONG)
-    assert out == ("ok", "answer 3", False) and peer.calls == ["slow", 3] and call.abandoned == 0
+    assert out == ("ok", "answer 3", False, None) and peer.calls == ["slow", 3] and call.abandoned == 0
+    call.close()
+
+
+def test_a_late_answer_not_collected_comes_with_the_next_call():
+    peer = Peer()
+    call = BoundedCall(peer, 0.5)
+    peer.block.add("slow")
+    assert call.call("slow", 0.005, tag="step 1").status == "timeout"
+    peer.release.set()
+    call.pending.future.result(LONG)
+    out = call.call(4, LONG, tag="step 3")
+    assert out.status == "ok" and out.value == "answer 4" and out.late == ("step 1", "ok", "answer slow")
+    call.close()
+
+
+def test_a_late_call_that_failed_comes_back_as_an_error():
+    peer = Peer()
+    call = BoundedCall(peer, 0.5)
+    peer.block.add("raise")
+    assert call.call("raise", 0.005, tag=1).status == "timeout"
+    peer.release.set()
+    with pytest.raises(RuntimeError):
+        call.pending.future.result(LONG)
+    late = call.collect()
+    assert late.tag == 1 and late.status == "error" and isinstance(late.value, RuntimeError)
+    call.close()
+
+
+def test_each_worker_thread_runs_the_start_hook_first():
+    peer, clock = Peer(), Clock()
+    started = []
+    call = BoundedCall(peer, 0.5, clock=clock, on_worker_start=lambda: started.append(threading.get_ident()))
+    assert call.call(1, LONG).status == "ok" and call.call(2, LONG).status == "ok"
+    assert started == [peer.threads[0]] == [peer.threads[1]], "one worker, hooked once"
+    peer.block.add("hang")
+    assert call.call("hang", 0.005).status == "timeout"
+    clock.t = 0.6
+    assert call.call(3, LONG).abandoned                 # a fresh worker: hooked too
+    assert started == [peer.threads[0], peer.threads[-1]] and peer.threads[-1] != peer.threads[0]
+    peer.release.set()
+    call.close()
+
+
+def test_a_failing_start_hook_costs_nothing():
+    peer = Peer()
+    call = BoundedCall(peer, 0.5, on_worker_start=lambda: 1 / 0)
+    assert call.call(1, LONG) == ("ok", "answer 1", False, None)
     call.close()
 
 
@@ -74,12 +125,12 @@ def test_a_hung_call_is_abandoned_and_the_next_call_goes_to_a_fresh_worker_at_on
         assert call.call("x", LONG).status == "busy"
     clock.t = 0.51                                      # ... then abandoned, and this step calls anew
     out = call.call(4, LONG)
-    assert out == ("ok", "answer 4", True) and dropped == [0.51] and call.abandoned == 1
+    assert out == ("ok", "answer 4", True, None) and dropped == [0.51] and call.abandoned == 1
     assert peer.threads[-1] != peer.threads[0], "the stuck worker runs nothing more"
     clock.t = 0.6
-    assert call.call(5, LONG) == ("ok", "answer 5", False)
-    peer.release.set()                                  # the hung call returns late: ignored
-    assert call.call(6, LONG) == ("ok", "answer 6", False)
+    assert call.call(5, LONG) == ("ok", "answer 5", False, None)
+    peer.release.set()                                  # the hung call returns late: never handed back
+    assert call.call(6, LONG) == ("ok", "answer 6", False, None) and call.collect() is None
     assert peer.calls == [1, "hang", 4, 5, 6] and call.abandoned == 1
     call.close()
 

@@ -399,3 +399,115 @@ def test_state_input_takes_the_offset_from_a_prediction_that_has_one():
     st = state_input(new(*p, -0.2, 0.004, True), 1.03)
     assert st.clock_offset == -0.2 and st.clock_synced is True
     assert not core().on_state(st._replace(clock_offset=math.nan)), "a NaN offset is an invalid state"
+
+
+# --- late answers (#16): the plan the next step shifts from ------------------------------------------
+def _planned(base, n=NMPC.horizon):
+    """A solved answer whose plan's inputs are numbered: input j has thrust base + 0.001 j (inside
+    the rate bounds from one to the next, so the clipping never hides which one was taken)."""
+    u_plan = np.tile(np.asarray(base, float), (n, 1))
+    u_plan[:, 0] += 0.001 * np.arange(n)
+    return MpcResult(True, u_plan[0].copy(), "test", "ok", u_plan=u_plan, predicted_positions=np.zeros((n + 1, 3)))
+
+
+def _stepping(c, t0):
+    """A core that solved its first step at t0 with plan A (thrust base 0.30); returns A and a
+    function running step k (stamp t0 + k Ts, a fresh state) with a given answer and failure."""
+    c.on_reference(reference(t0, n=200))
+    c.on_state(state(t0))
+    c.prepare(t0)
+    a = _planned([0.30, 0.0, 0.0])
+    assert c.finish(a).mode == MODE_OPTIMAL
+
+    def step(k, result=None, failure="optimizer_timeout", late=None):
+        t = t0 + k * TS
+        assert c.on_state(state(t), t)
+        req, info = c.prepare(t)
+        assert req is not None
+        if late is not None:                          # the late answer noticed at this step's start
+            c.late_answer(*late)
+        return c.finish(result, failure), info["tag"]
+    return a, step
+
+
+def test_a_late_answer_is_the_plan_the_next_step_shifts_from():
+    c = core()
+    a, step = _stepping(c, 1.0)
+    out1, tag1 = step(1, None, "optimizer_timeout")      # step 1's call times out: A shifted by one
+    assert out1.mode == MODE_SHIFTED and out1.u[0] == pytest.approx(0.301)
+    assert tag1 == (2, pytest.approx(1.0 + TS))           # step numbers count from 1 (step 0 was number 1)
+    b = _planned([0.31, 0.0, 0.0])                         # step 1's answer, 28 ms late
+    out2, _ = step(2, None, "optimizer_timeout", late=(b, tag1))   # step 2 times out too
+    assert out2.mode == MODE_SHIFTED and out2.health == HEALTH_DEGRADED
+    assert out2.u[0] == pytest.approx(0.311), "B's input 1 (one step after its own), not A's input 2 (0.302)"
+    assert c.plan_age == pytest.approx(TS), "the plan is as old as the step it was solved for"
+    assert c.cause == "optimizer_timeout"
+    out3, _ = step(3, None, "optimizer_busy")
+    assert out3.u[0] == pytest.approx(0.312) and out3.health == HEALTH_DEGRADED
+    assert c.plan_age == pytest.approx(2 * TS) and c.cause == "optimizer_busy"
+    assert c.counters["late_answer_adopted"] == 1 and c.counters["late_answer_used"] == 2
+    assert c.counters["optimizer_timeout"] == 2 and c.counters["optimizer_busy"] == 1
+
+
+def test_a_late_answer_noticed_steps_later_is_shifted_by_the_steps_since_its_own():
+    c = core()
+    a, step = _stepping(c, 1.0)
+    _, tag1 = step(1, None, "optimizer_timeout")
+    out2, _ = step(2, None, "optimizer_busy")            # still running at step 2: busy, A's input 2
+    assert out2.u[0] == pytest.approx(0.302)
+    out3, _ = step(3, None, "optimizer_timeout", late=(_planned([0.31, 0.0, 0.0]), tag1))   # noticed at step 3
+    assert out3.u[0] == pytest.approx(0.312), "B's input 2: two steps after step 1"
+    assert c.plan_age == pytest.approx(2 * TS) and out3.health == HEALTH_DEGRADED
+
+
+def test_a_late_answer_older_than_the_plan_held_or_unsolved_is_not_taken():
+    c = core()
+    a, step = _stepping(c, 1.0)
+    _, tag1 = step(1, None, "optimizer_timeout")
+    out2, _ = step(2, _planned([0.32, 0.0, 0.0]), "")    # step 2 solved in time: plan C
+    assert out2.mode == MODE_OPTIMAL and out2.u[0] == pytest.approx(0.32)
+    assert not c.late_answer(_planned([0.31, 0.0, 0.0]), tag1)   # step 1's answer arrives after: older
+    out3, _ = step(3, None, "optimizer_timeout")
+    assert out3.u[0] == pytest.approx(0.321), "still C's input 1"
+    _, tag4 = step(4, None, "optimizer_timeout")
+    assert not c.late_answer(MpcResult(False, reason="solver_failure", status="3"), tag4)
+    nan = _planned([0.31, 0.0, 0.0])
+    nan.u_plan[3, 1] = math.nan
+    assert not c.late_answer(nan, tag4)
+    out5, _ = step(5, None, "optimizer_busy")
+    assert out5.u[0] == pytest.approx(0.323), "C's input 3 (three steps after its own)"
+    assert c.counters["late_answer_superseded"] == 1 and c.counters["late_answer_unusable"] == 2
+    assert c.counters["late_answer_adopted"] == c.counters["late_answer_used"] == 0
+
+
+def test_a_late_plan_follows_the_health_rule_of_any_plan():
+    c = core(blind_after=0.09)                          # ages of 1 and 2 steps are flyable, 3 (0.1 s) not
+    a, step = _stepping(c, 1.0)
+    _, tag1 = step(1, None, "optimizer_timeout")
+    healths = [step(2, None, "optimizer_timeout", late=(_planned([0.31, 0.0, 0.0]), tag1))[0].health]
+    healths += [step(k, None, "optimizer_busy")[0].health for k in (3, 4, 5)]
+    assert healths == [HEALTH_DEGRADED, HEALTH_DEGRADED, HEALTH_BLIND, HEALTH_BLIND]   # ages 1, 2, 3, 4 Ts
+    assert c.plan_age == pytest.approx(4 * TS)
+
+
+@pytest.mark.parametrize("case, cause", [("timeout", "optimizer_timeout"), ("busy", "optimizer_busy"),
+                                         ("failure", "optimizer_failure"), ("unsolved", "optimizer_unsolved"),
+                                         ("stale", "state_stale"), ("no_reference", "no_reference"),
+                                         ("solved", "")])
+def test_every_step_not_solved_names_its_cause(case, cause):
+    c = core()
+    a, step = _stepping(c, 1.0)
+    if case in ("timeout", "busy", "failure"):
+        step(1, None, cause)
+    elif case == "unsolved":
+        step(1, MpcResult(False, reason="solver_failure"), "")
+    elif case == "solved":
+        step(1, _planned([0.31, 0.0, 0.0]), "")
+    elif case == "stale":
+        assert c.prepare(1.0 + 0.3)[0] is None
+        c.finish(None)
+    else:
+        c.reference = None
+        assert c.prepare(1.0 + TS)[0] is None
+        c.finish(None)
+    assert c.cause == cause

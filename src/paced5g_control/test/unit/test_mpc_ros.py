@@ -15,6 +15,9 @@ from paced5g_control.solver_guard import NmpcOptimizer  # noqa: E402
 from paced5g_control.trajectory import make_shape, sample_horizon  # noqa: E402
 from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_OPTIMAL  # noqa: E402
 
+# rospy.numpy_msg's generated code calls ndarray.tostring, deprecated since NumPy 1.19 (mpc_ros.NUMPY_WIRE)
+pytestmark = pytest.mark.filterwarnings("ignore:tostring:DeprecationWarning")
+
 NMPC = NmpcConfig(horizon=10)
 MODEL = ModelParams()
 
@@ -127,3 +130,87 @@ def test_a_predicted_state_brings_its_clock_offset():
     m.clock_offset, m.clock_synced = -0.2, True
     st = mpc_ros.state_from_msg(_wire(m))
     assert st.clock_offset == -0.2 and st.clock_synced is True and st.made_at == 10.0
+
+
+# --- the cheap crossing (#16): numpy arrays on the wire, the reference read from its bytes ------------
+def _bytes(msg):
+    import io
+
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    return buf.getvalue()
+
+
+def _reference_msg(n, stamp, shape_name="fast_circle", frame="world"):
+    from paced5g_msgs.msg import ReferenceHorizon, ReferencePoint
+
+    P, V, A = sample_horizon(make_shape({"shape": shape_name}), 100.0, NMPC.Ts, n)
+    m = ReferenceHorizon()
+    m.header.stamp, m.header.frame_id, m.dt, m.shape = stamp, frame, NMPC.Ts, shape_name
+    for i in range(n):
+        q = ReferencePoint()
+        q.position.x, q.position.y, q.position.z = P[i]
+        q.velocity.x, q.velocity.y, q.velocity.z = V[i]
+        q.acceleration.x, q.acceleration.y, q.acceleration.z = A[i]
+        m.points.append(q)
+    return m
+
+
+@pytest.mark.parametrize("n, frame", [(72, "world"), (2, ""), (31, "a much longer frame name")])
+def test_a_reference_read_from_its_bytes_equals_the_genpy_path(n, frame):
+    import genpy
+
+    stamp = genpy.Time(1734567890, 123456789)
+    m = _reference_msg(n, stamp, frame=frame)
+    raw = _bytes(m)
+    ref, (secs, nsecs) = mpc_ros.reference_from_bytes(raw)
+    want = mpc_ros.reference_from_msg(_wire(m))
+    assert (secs, nsecs) == (1734567890, 123456789)
+    assert ref.stamp == want.stamp and ref.dt == want.dt
+    for a, b in zip(ref[2:], want[2:]):
+        assert a.shape == (n, 3)
+        np.testing.assert_array_equal(a, b)
+    core = MpcCore(MpcConfig(), NMPC, MODEL)
+    assert core.on_reference(ref) is (n >= 2)
+
+
+def test_bytes_that_are_not_one_reference_are_an_error():
+    raw = _bytes(_reference_msg(5, mpc_ros._time(3.0)))
+    for bad in (raw[:-8], raw + b"\0" * 8, raw[:10], b""):
+        with pytest.raises(ValueError):
+            mpc_ros.reference_from_bytes(bad)
+    assert mpc_ros.REFERENCE_MD5 == __import__("paced5g_msgs.msg", fromlist=["x"]).ReferenceHorizon._md5sum, \
+        "ReferenceHorizon changed: check reference_from_bytes' layout, then its md5"
+
+
+def test_the_request_carries_numpy_arrays_and_the_commands_stamp_to_the_nanosecond():
+    import genpy
+
+    from paced5g_msgs.srv import SolveMpcRequest, SolveMpcResponse
+
+    shape = make_shape({"shape": "fast_circle"})
+    core = MpcCore(MpcConfig(), NMPC, MODEL)
+    core.on_reference(ReferenceInput(100.0, NMPC.Ts, *sample_horizon(shape, 100.0, NMPC.Ts, 20)))
+    core.on_state(StateInput(np.r_[shape(100.07)[0], shape(100.07)[1], 0.0, 0.0], 0.09, 99.98, 100.01, 100.012,
+                             True, "rollout"))
+    req, _ = core.prepare(100.02)
+    stamp = genpy.Time(1734567890, 123456789)        # float seconds would lose the last digits
+    msg = mpc_ros.request_to_msg(req, stamp)
+    assert msg.header.stamp is stamp
+    if mpc_ros.NUMPY_WIRE:
+        for f in ("x0", "reference", "obstacle", "u_prev", "disturbance"):
+            assert isinstance(getattr(msg, f), np.ndarray), f
+    raw = _bytes(msg)
+    plain = SolveMpcRequest().deserialize(raw)         # the same wire format as the plain classes
+    assert plain.header.stamp == stamp and len(plain.reference) == 9 * (NMPC.horizon + 1)
+    assert raw == _bytes(plain)
+    back = mpc_ros.request_from_msg(mpc_ros.Request().deserialize(raw))
+    np.testing.assert_array_equal(back.ref_pos, req.ref_pos)
+    np.testing.assert_array_equal(back.x0, req.x0)
+    res = NmpcOptimizer(NMPC, MODEL).solve(back)       # the solver takes the read-only views of the bytes
+    assert res.solved
+    rraw = _bytes(mpc_ros.response_msg(res))
+    assert rraw == _bytes(SolveMpcResponse().deserialize(rraw))
+    got = mpc_ros.result_from_response(mpc_ros.Response().deserialize(rraw))
+    np.testing.assert_array_equal(got.u_plan, res.u_plan)
+    assert got.u_plan.shape == (NMPC.horizon, 3)
