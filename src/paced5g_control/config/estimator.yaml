@@ -9,6 +9,8 @@ state_estimator:
   rollout_max_step: 0.02   # RK4 step of the rollout [s] (position error ~1e-8 m over 150 ms)
   obstacle_model: ballistic  # ballistic (exact free fall) | euler (the paper's eq. 15)
   obstacle_max_age: 0.5    # obstacle odometry older than this [s] counts as no obstacle
+  obstacle_keepalive: 0.1  # an absent (inactive, stale, none) obstacle is published only when that changes and this
+                           # often [s]; an active one with every UAV prediction (mpc: obstacle_max_age 0.25 s)
   max_tau: 0.5             # predictions are clamped to this horizon [s] (counted)
   history_size: 256        # commands remembered for the rollout (~8.5 s at 30 Hz)
   clock_window: 10.0       # onboard clock offset from the loop-backs of the last this long [s] (clock_offset.py)

@@ -22,11 +22,18 @@ the start or :meth:`restart`; when the window later thins out, the last estimate
 import collections
 import math
 
-import numpy as np
-
 MIN_SAMPLES = 3       # samples before the first estimate (a median of 3 outvotes one bogus stamp)
 MIN_CANDIDATES = 5    # the median is taken over at least this many of the fastest samples
 REASONS = ("no_onboard_stamp", "non_finite", "negative_rtt")
+
+
+def median(values):
+    """The median of a non-empty sequence of floats (numpy.median's: the mean of the middle two
+    for an even count). Plain Python: this module and delay_estimator take medians of at most a
+    few hundred floats per loop-back, where numpy's per-call overhead cost more than the sort."""
+    s = sorted(values)
+    n = len(s)
+    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0
 
 
 class ClockOffsetEstimator:
@@ -86,13 +93,17 @@ class ClockOffsetEstimator:
         return None
 
     def _estimate(self):
-        n_w = len(self._window)
-        rtt = np.fromiter(self._rtts, dtype=float, count=n_w)
-        off = np.fromiter(self._offsets, dtype=float, count=n_w)
-        order = np.argsort(rtt, kind="stable")
-        fastest = float(rtt[order[0]])
-        n = max(int(np.count_nonzero(rtt <= fastest + self.rtt_margin)), min(MIN_CANDIDATES, len(order)))
-        self.offset = float(np.median(off[order[:n]]))
+        # the candidates: every sample within rtt_margin of the fastest, or the MIN_CANDIDATES
+        # fastest if fewer (plain Python: per loop-back, on a few hundred floats, numpy's
+        # per-call overhead cost more than the sort)
+        rtts, offs = self._rtts, self._offsets
+        fastest = min(rtts)
+        limit = fastest + self.rtt_margin
+        cand = [o for o, r in zip(offs, rtts) if r <= limit]
+        if len(cand) < min(MIN_CANDIDATES, len(rtts)):
+            pairs = sorted(zip(rtts, range(len(rtts)), offs))   # by round trip, ties by arrival
+            cand = [o for _r, _i, o in pairs[:MIN_CANDIDATES]]
+        self.offset = median(cand)
         self.error = 0.5 * fastest
         self.synced = True
         if self._reported is None:

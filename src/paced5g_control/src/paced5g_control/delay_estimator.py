@@ -40,8 +40,7 @@ first one arrives (6 at 30 Hz: 0.17 s); one or two outliers never move it.
 import collections
 import math
 
-import numpy as np
-
+from paced5g_control.clock_offset import median
 from paced5g_control.params import DelayConfig, typed
 
 REJECT_REASONS = ("non_finite", "negative", "above_max", "outlier")
@@ -115,9 +114,8 @@ class DelayEstimator:
         """1.4826 MAD of the samples ``ref`` and their median (0, nan when there are none)."""
         if not ref:
             return 0.0, math.nan
-        arr = np.fromiter(ref, dtype=float, count=len(ref))
-        med = float(np.median(arr))
-        return _MAD_TO_SIGMA * float(np.median(np.abs(arr - med))), med
+        med = median(ref)      # plain Python: twice per loop-back on <= 50 floats, faster than numpy
+        return _MAD_TO_SIGMA * median([abs(a - med) for a in ref]), med
 
     def _gate(self, tau_new):
         outlier = False
@@ -149,7 +147,7 @@ class DelayEstimator:
             return False
         values = list(recent)
         before = self.tau_hat
-        self.tau_hat = float(np.median(values))
+        self.tau_hat = median(values)
         self._n = len(values)
         self._restart(values)
         recent.clear()

@@ -60,12 +60,12 @@ def _spans(u):
             arr = np.asarray(u, dtype=float)
             return [(float(arr[0]), math.inf)] if np.all(np.isfinite(arr)) else []
         out = []
-        for cmd, span in u:
-            cmd = np.asarray(cmd, dtype=float).reshape(-1)
+        for cmd, span in u:          # plain floats: numpy per command cost more than the filter
+            vals = np.asarray(cmd, dtype=float).ravel().tolist()
             span = float(span)
-            if cmd.shape != (3,) or not (np.all(np.isfinite(cmd)) and math.isfinite(span) and span >= 0.0):
+            if len(vals) != 3 or not (all(math.isfinite(a) for a in vals) and math.isfinite(span) and span >= 0.0):
                 return []
-            out.append((float(cmd[0]), span))
+            out.append((vals[0], span))
         return out
     except (TypeError, ValueError):
         return []
@@ -97,10 +97,50 @@ def _mat_mul_t(A, B):
     return [[A[i][0] * B[j][0] + A[i][1] * B[j][1] + A[i][2] * B[j][2] for j in range(3)] for i in range(3)]
 
 
+def _position_step(x, P, tr, a, z, r, q, freeze, gate2):
+    """:func:`_axis_step` with the position alone measured (the shipped case, at 100 Hz), the
+    predict written out on the six entries of the symmetric 3x3 (list-building cost more than
+    the arithmetic)."""
+    e1, e2, ec = tr
+    p, v, d = x
+    xp = [p + e1 * v + e2 * (d + a), ec * v + e1 * (d + a), d]
+    (P00, P01, P02), (_, P11, P12), (_, _, P22) = P
+    f01, f02 = P01 + e1 * P11 + e2 * P12, P02 + e1 * P12 + e2 * P22      # rows of F P
+    f11, f12 = ec * P11 + e1 * P12, ec * P12 + e1 * P22
+    Pp = ((P00 + e1 * P01 + e2 * P02) + e1 * f01 + e2 * f02, ec * f01 + e1 * f02, f02,
+          ec * f11 + e1 * f12 + q[0], f12, P22 + q[1])
+    return _position_update(xp, Pp, z, r, freeze, gate2, x, P)
+
+
+def _position_update(xp, Pp, z, r, freeze, gate2, x, P):
+    """_axis_step's update with the position alone measured (H = [1, 0, 0]), written out on the
+    six entries (p00, p01, p02, p11, p12, p22) of the symmetric predicted covariance ``Pp``.
+    Returns (x, P, gated) like _axis_step (the old x, P when gated)."""
+    p00, p01, p02, p11, p12, p22 = Pp
+    s = p00 + r
+    y = z - xp[0]
+    if gate2 > 0 and y * y / s > gate2:
+        return x, P, True
+    k0, k1, k2 = p00 / s, p01 / s, (0.0 if freeze else p02 / s)
+    # Joseph form: (I - k H) P' (I - k H)^T + r k k^T; with a = 1 - k0 the rows of (I - k H) P' are
+    # [a p0j], [p1j - k1 p0j], [p2j - k2 p0j]
+    a = 1.0 - k0
+    q00 = a * a * p00 + r * k0 * k0
+    q01 = a * (p01 - k1 * p00) + r * k0 * k1
+    q02 = a * (p02 - k2 * p00) + r * k0 * k2
+    q11 = p11 - 2.0 * k1 * p01 + k1 * k1 * p00 + r * k1 * k1
+    q12 = p12 - k1 * p02 - k2 * p01 + k1 * k2 * p00 + r * k1 * k2
+    q22 = p22 - 2.0 * k2 * p02 + k2 * k2 * p00 + r * k2 * k2
+    return ([xp[0] + k0 * y, xp[1] + k1 * y, xp[2] + k2 * y],
+            [[q00, q01, q02], [q01, q11, q12], [q02, q12, q22]], False)
+
+
 def _axis_step(x, P, tr, a, z, R, q, freeze, gate2):
     """One predict + update of one axis' [p, v, d] (plain floats: numpy costs more per call on
     3x3 than the arithmetic). ``z``: measured [p] or [p, v]; ``R`` their variances; ``q``
     (velocity, d) process variances over the interval. Returns (x, P, gated)."""
+    if len(z) == 1:
+        return _position_step(x, P, tr, a, z[0], R[0], q, freeze, gate2)
     e1, e2, ec = tr
     p, v, d = x
     xp = [p + e1 * v + e2 * (d + a), ec * v + e1 * (d + a), d]
@@ -110,27 +150,15 @@ def _axis_step(x, P, tr, a, z, R, q, freeze, gate2):
     Pp = [[r[0] + e1 * r[1] + e2 * r[2], ec * r[1] + e1 * r[2], r[2]] for r in FP]
     Pp[1][1] += q[0]
     Pp[2][2] += q[1]
-    if len(z) == 1:
-        s = Pp[0][0] + R[0]
-        y = z[0] - xp[0]
-        if gate2 > 0 and y * y / s > gate2:
-            return x, P, True
-        k = [Pp[0][0] / s, Pp[1][0] / s, 0.0 if freeze else Pp[2][0] / s]
-        # Joseph form with H = [1, 0, 0]: (I - k H) P' (I - k H)^T + r k k^T
-        AP = [[Pp[i][j] - k[i] * Pp[0][j] for j in range(3)] for i in range(3)]
-        Pn = [[AP[i][j] - AP[i][0] * k[j] + R[0] * k[i] * k[j] for j in range(3)] for i in range(3)]
-        Pn = [[0.5 * (Pn[i][j] + Pn[j][i]) for j in range(3)] for i in range(3)]
-        return [xp[i] + k[i] * y for i in range(3)], Pn, False
-    else:
-        s00, s01, s11 = Pp[0][0] + R[0], Pp[0][1], Pp[1][1] + R[1]
-        det = s00 * s11 - s01 * s01
-        i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-        ys = (z[0] - xp[0], z[1] - xp[1])
-        if gate2 > 0 and ys[0] * (i00 * ys[0] + i01 * ys[1]) + ys[1] * (i01 * ys[0] + i11 * ys[1]) > gate2:
-            return x, P, True
-        K = [[Pp[i][0] * i00 + Pp[i][1] * i01, Pp[i][0] * i01 + Pp[i][1] * i11] for i in range(3)]
-        if freeze:
-            K[2] = [0.0, 0.0]
+    s00, s01, s11 = Pp[0][0] + R[0], Pp[0][1], Pp[1][1] + R[1]
+    det = s00 * s11 - s01 * s01
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+    ys = (z[0] - xp[0], z[1] - xp[1])
+    if gate2 > 0 and ys[0] * (i00 * ys[0] + i01 * ys[1]) + ys[1] * (i01 * ys[0] + i11 * ys[1]) > gate2:
+        return x, P, True
+    K = [[Pp[i][0] * i00 + Pp[i][1] * i01, Pp[i][0] * i01 + Pp[i][1] * i11] for i in range(3)]
+    if freeze:
+        K[2] = [0.0, 0.0]
     xn = [xp[i] + K[i][0] * ys[0] + K[i][1] * ys[1] for i in range(3)]
     # Joseph form, right for any gain (the frozen row included): (I - K H) P (I - K H)^T + K R K^T
     IKH = [[(1.0 if i == j else 0.0) - (K[i][j] if j < 2 else 0.0) for j in range(3)] for i in range(3)]

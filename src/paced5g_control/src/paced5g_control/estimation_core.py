@@ -95,6 +95,7 @@ class StateEstimatorCore:
         self.counters = collections.Counter()
         self._uav = None
         self._obstacle = None
+        self._obstacle_sent = None      # (active, edge time) of the last obstacle prediction published
         self._warnings = []
 
     def pop_warnings(self):
@@ -222,16 +223,17 @@ class StateEstimatorCore:
             cmds = self.history.commands_since(previous.applied_seq, span, previous.elapsed)
             if cmds:
                 u = [(cm.u, cm.duration) for cm in cmds]
-                saturated = self._saturated(np.array([cm.u for cm in cmds]), c.saturation_margin)
+                saturated = self._saturated([float(cm.u[0]) for cm in cmds], c.saturation_margin)
         self.observer.update(rec.sample.stamp, state_vector(rec.sample), u, saturated)
 
-    def _saturated(self, U, margin):
-        """A thrust at its bound: the motors may then clip, and the thrust the observer assumes is
-        not the one flown. (An angle at its bound is not: the observer uses the measured attitude.)"""
+    def _saturated(self, thrusts, margin):
+        """A thrust (of the list ``thrusts`` [N]) at its bound: the motors may then clip, and the
+        thrust the observer assumes is not the one flown. (An angle at its bound is not: the
+        observer uses the measured attitude.)"""
         n = self.nmpc
         if n is None:
             return False
-        return bool(np.any(U[:, 0] <= n.thrust_min + margin) or np.any(U[:, 0] >= n.thrust_max - margin))
+        return min(thrusts) <= n.thrust_min + margin or max(thrusts) >= n.thrust_max - margin
 
     def on_obstacle_odometry(self, sample, arrival, reason=None):
         """An obstacle odometry; an inactive one is kept (it marks the obstacle absent)."""
@@ -317,6 +319,22 @@ class StateEstimatorCore:
             return absent
         self.counters["obstacle_predictions"] += 1
         return Prediction(True, x, tau, s.stamp, rec.arrival, name, 0, np.zeros(3), "off", *clock)
+
+    def obstacle_to_publish(self, now):
+        """:meth:`predict_obstacle` at ``now`` if it is to be published, else None (counted
+        ``obstacle_unchanged``). An active obstacle goes out with every UAV prediction (the same
+        instant as the UAV's, what the avoidance needs); an absent one (inactive, stale, none yet)
+        when it became absent and then every ``obstacle_keepalive``: the mpc keeps the last one it
+        got, so an absent obstacle stays known as absent, a restarted mpc learns it within that
+        period, and the 100 Hz publishing of "no obstacle" (a simulator sends the obstacle's
+        odometry at 100 Hz while it waits to be thrown) is not paid for."""
+        pred = self.predict_obstacle(now)
+        last = self._obstacle_sent
+        if pred.active or last is None or last[0] or not 0.0 <= float(now) - last[1] < self.cfg.obstacle_keepalive:
+            self._obstacle_sent = (pred.active, float(now))
+            return pred
+        self.counters["obstacle_unchanged"] += 1
+        return None
 
     def status(self):
         """All counters and the delay estimator's state, flat (for diagnostics and logs)."""

@@ -69,15 +69,19 @@ def limit_problem(sample, limits):
     max_speed)."""
     if not inside_volume(sample.position, limits):
         return "outside_volume"
-    if float(np.linalg.norm(sample.velocity)) > limits.max_speed:
+    vx, vy, vz = (float(a) for a in sample.velocity)
+    if math.sqrt(vx * vx + vy * vy + vz * vz) > limits.max_speed:
         return "too_fast"
     return None
 
 
 def inside_volume(position, limits):
-    """True when ``position`` (3,) [m] lies in the flight volume of ``limits`` (finite too)."""
-    p = np.asarray(position, dtype=float)
-    return bool(np.all(np.isfinite(p)) and np.all(p >= limits.volume_min) and np.all(p <= limits.volume_max))
+    """True when ``position`` (3,) [m] lies in the flight volume of ``limits`` (finite too).
+    On floats: called twice per 100 Hz odometry, where numpy's per-call cost dominated."""
+    x, y, z = (float(a) for a in position)
+    lo, hi = limits.volume_min, limits.volume_max
+    return (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+            and lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2])
 
 
 def state_vector(sample):

@@ -395,6 +395,7 @@ class EstimatorConfig(Params):
     rollout_max_step: float = 0.02   # RK4 step of the rollout [s]
     obstacle_model: str = "ballistic"  # ballistic (exact free fall) | euler (the paper's eq. 15)
     obstacle_max_age: float = 0.5    # obstacle odometry older than this is treated as absent [s]
+    obstacle_keepalive: float = 0.1  # an absent obstacle's unchanged prediction is published this often [s]
     max_tau: float = 0.5             # predictions never reach further than this [s]
     history_size: int = 256          # commands kept for the rollout
     clock_window: float = 10.0       # onboard clock offset: loop-backs of the last this long [s] (clock_offset.py)
@@ -411,7 +412,8 @@ class EstimatorConfig(Params):
         _one_of(s, "predictor", self.predictor, PREDICTORS)
         _one_of(s, "paper_position_velocity", self.paper_position_velocity, PAPER_POSITION_VELOCITY)
         _one_of(s, "obstacle_model", self.obstacle_model, OBSTACLE_MODELS)
-        _positive(s, self, ("rollout_max_step", "obstacle_max_age", "history_size", "clock_window"))
+        _positive(s, self, ("rollout_max_step", "obstacle_max_age", "obstacle_keepalive", "history_size",
+                            "clock_window"))
         _positive(s, self, ("max_tau", "log_period", "diagnostics_period", "clock_rtt_margin"), strict=False)
         self.limits.check()
         self.delay.check()

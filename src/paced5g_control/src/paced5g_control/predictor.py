@@ -22,9 +22,11 @@ Predictors:
 - ``RolloutPredictor`` ("rollout", ours): RK4 integration of the model (eqs. 1-4) through the
   whole input sequence, each command for its own duration, the last one extended to reach tau.
 """
+import math
+
 import numpy as np
 
-from paced5g_control.model import NU, NX, dynamics, integrate
+from paced5g_control.model import NU, NX, dynamics
 
 
 def _check_state(x_meas, tau):
@@ -121,7 +123,11 @@ class PaperPredictor:
 
 
 class RolloutPredictor:
-    """Integrate eqs. 1-4 with RK4 through the commands in flight (steps of at most max_step)."""
+    """Integrate eqs. 1-4 with RK4 through the commands in flight (steps of at most max_step).
+
+    The same RK4 as model.integrate (equal to ~1e-15), written out on plain floats: numpy's
+    per-call overhead on 8-vectors made the rollout the state estimator's largest cost (~400 us of
+    its 100 Hz work; ~40 us this way, ``bench/bench_producers.py``)."""
 
     name = "rollout"
 
@@ -130,20 +136,89 @@ class RolloutPredictor:
             raise ValueError("max_step must be positive")
         self.params = params
         self.max_step = float(max_step)
+        self._f = _scalar_dynamics(params)
 
     def predict(self, x_meas, tau, inputs=(), d=None):
-        x, tau = _check_state(x_meas, tau)
-        d = _check_d(d)
-        seq = _check_inputs(inputs, self.params, d)
+        x, tau = _check_state_floats(x_meas, tau)
+        dx, dy, dz = (0.0, 0.0, 0.0) if d is None else _check_d(d).tolist()
+        seq = _check_inputs_floats(inputs, self.params, d)
         remaining = tau
         last = len(seq) - 1
+        f, max_step = self._f, self.max_step
         for i, (u, span) in enumerate(seq):
             if remaining <= 0.0:
                 break
             step = remaining if i == last else min(span, remaining)  # the last one is extended
-            x = integrate(x, u, self.params, step, self.max_step, d)
+            if step > 0.0:
+                n = max(1, int(math.ceil(step / max_step)))
+                x = _rk4(f, x, u[0], u[1], u[2], dx, dy, dz, step / n, n)
             remaining -= step
-        return x
+        return np.array(x)
+
+
+def _check_state_floats(x_meas, tau):
+    """:func:`_check_state` as a tuple of floats (the rollout's own arithmetic)."""
+    x = np.asarray(x_meas, dtype=float).reshape(-1)
+    if x.shape != (NX,):
+        raise ValueError("state must have %d entries, got %d" % (NX, x.size))
+    vals = tuple(x.tolist())
+    tau = float(tau)
+    if not (math.isfinite(tau) and tau >= 0.0):
+        raise ValueError("tau must be finite and >= 0, got %r" % (tau,))
+    if not all(math.isfinite(a) for a in vals):
+        raise ValueError("state is not finite: %r" % (x,))
+    return vals, tau
+
+
+def _check_inputs_floats(inputs, params, d=None):
+    """:func:`_check_inputs` with each u a tuple of 3 floats."""
+    out = []
+    for u, span in inputs:
+        u = np.asarray(u, dtype=float).reshape(-1)
+        span = float(span)
+        vals = tuple(u.tolist())
+        if len(vals) != NU or not all(math.isfinite(a) for a in vals) or not (math.isfinite(span) and span >= 0.0):
+            raise ValueError("bad input (u=%r, duration=%r)" % (u, span))
+        out.append((vals, span))
+    return out or [(tuple(params.hover_input(d).tolist()), 0.0)]
+
+
+def _scalar_dynamics(p):
+    """model.dynamics for one state on floats, constants bound once: f(x, F, phi_d, theta_d, d)."""
+    inv_m, g = 1.0 / p.mass, float(p.gravity)
+    cx, cy, cz = (float(c) for c in p.drag)
+    kp, ap, kt, at = float(p.k_phi), float(p.alpha_phi), float(p.k_theta), float(p.alpha_theta)
+    sin, cos = math.sin, math.cos
+
+    def f(vx, vy, vz, phi, theta, F, phi_d, theta_d, dx, dy, dz):
+        a = F * inv_m
+        cp = cos(phi)
+        return (vx, vy, vz,
+                a * cp * sin(theta) - cx * vx + dx,
+                -a * sin(phi) - cy * vy + dy,
+                a * cp * cos(theta) - g - cz * vz + dz,
+                (kp * phi_d - phi) / ap,
+                (kt * theta_d - theta) / at)
+    return f
+
+
+def _rk4(f, x, F, pd, td, dx, dy, dz, h, n):
+    """``n`` classical RK4 steps of length ``h`` (model.rk4_step, term for term) with u, d held."""
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(n):
+        x0, x1, x2, x3, x4, x5, x6, x7 = x
+        k1 = f(x3, x4, x5, x6, x7, F, pd, td, dx, dy, dz)
+        k2 = f(x3 + hh * k1[3], x4 + hh * k1[4], x5 + hh * k1[5], x6 + hh * k1[6], x7 + hh * k1[7],
+               F, pd, td, dx, dy, dz)
+        k3 = f(x3 + hh * k2[3], x4 + hh * k2[4], x5 + hh * k2[5], x6 + hh * k2[6], x7 + hh * k2[7],
+               F, pd, td, dx, dy, dz)
+        k4 = f(x3 + h * k3[3], x4 + h * k3[4], x5 + h * k3[5], x6 + h * k3[6], x7 + h * k3[7],
+               F, pd, td, dx, dy, dz)
+        x = (x0 + h6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), x1 + h6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+             x2 + h6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]), x3 + h6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+             x4 + h6 * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]), x5 + h6 * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]),
+             x6 + h6 * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6]), x7 + h6 * (k1[7] + 2 * k2[7] + 2 * k3[7] + k4[7]))
+    return x
 
 
 PREDICTORS = {"none": NoPredictor, "paper": PaperPredictor, "rollout": RolloutPredictor}

@@ -43,7 +43,7 @@ import numpy as np
 
 from paced5g_control.odometry import OdometrySample, StampGate, limit_problem
 from paced5g_control.params import OdometryLimits, TrajectoryConfig, typed
-from paced5g_control.trajectory import Circle, FigureEight, Hold, Waypoints, make_shape
+from paced5g_control.trajectory import Circle, FigureEight, Hold, Waypoints, make_shape, sample_shape
 
 IDLE, RUN, REJOIN, PAUSED = "idle", "run", "rejoin", "paused"
 ODOMETRY_REFUSALS = ("non_finite", "outside_volume", "too_fast", "late", "future", "out_of_order")
@@ -121,6 +121,17 @@ def rate_ramp(e, ramp):
         return (e - 0.5 * ramp if ramp > 0.0 else e), 1.0, 0.0
     u = e / ramp
     return ramp * (u ** 3 - 0.5 * u ** 4), u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / ramp
+
+
+def rate_ramps(e, ramp):
+    """:func:`rate_ramp` for every elapsed time of the array ``e``: three arrays."""
+    e = np.maximum(np.asarray(e, dtype=float), 0.0)
+    if ramp <= 0.0:
+        return e, np.ones_like(e), np.zeros_like(e)
+    u = np.minimum(e / ramp, 1.0)
+    done = e >= ramp
+    d_tau = np.where(done, e - 0.5 * ramp, ramp * (u ** 3 - 0.5 * u ** 4))
+    return d_tau, np.where(done, 1.0, u * u * (3.0 - 2.0 * u)), np.where(done, 0.0, 6.0 * u * (1.0 - u) / ramp)
 
 
 class ReferenceClock:
@@ -234,9 +245,29 @@ class ReferenceClock:
         return self._at(t, 0.0)[:3]
 
     def sample_horizon(self, t0, dt, n):
-        """``n + 1`` points at t0, t0 + dt, ... as three (n+1, 3) arrays (trajectory.sample_horizon)."""
-        pts = [self._at(t0, i * dt) for i in range(n + 1)]
-        return tuple(np.array([pt[k] for pt in pts]) for k in range(3))
+        """``n + 1`` points at t0, t0 + dt, ... as three (n+1, 3) arrays (trajectory.sample_horizon).
+
+        :meth:`_at` for every point, with the shape evaluated once for the whole array
+        (trajectory.sample_shape): the generator's 30 Hz work."""
+        hs = np.arange(n + 1) * dt
+        if self.phase in (IDLE, PAUSED):
+            p = self._at(t0, 0.0)[0]
+            return np.tile(p, (n + 1, 1)), np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+        if self.phase == REJOIN:
+            t_j, line, tau = self._rejoin
+            on_line = (t0 - t_j) + hs < line.duration
+            t_r, tau_r, ramp = t_j + line.duration, tau, self.cfg.ramp_time
+        else:
+            on_line = None
+            t_r, tau_r, ramp = self._run
+        d_tau, r, r_dot = rate_ramps((t0 - t_r) + hs, ramp)
+        P, V, A = sample_shape(self.shape, tau_r + d_tau)
+        if ramp > 0.0:
+            V, A = V * r[:, None], A * (r * r)[:, None] + V * r_dot[:, None]
+        if on_line is not None and on_line.any():
+            for i in np.flatnonzero(on_line):
+                P[i], V[i], A[i] = line((t0 - t_j) + hs[i])
+        return P, V, A
 
     # -- internals ----------------------------------------------------------------------------
     def _at(self, t, h):

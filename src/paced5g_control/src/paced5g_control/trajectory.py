@@ -38,6 +38,14 @@ class Circle:
         a = np.array([-r * w * w * s, -r * w * w * c, 0.0])
         return p, v, a
 
+    def sample(self, t):
+        """:meth:`__call__` at every time of the array ``t``: three (len(t), 3) arrays."""
+        s, c = np.sin(self.w * t), np.cos(self.w * t)
+        r, w = self.r, self.w
+        z = np.zeros_like(s)
+        return (np.stack([self.cx + r * s, self.cy + r * c, z + self.z], axis=1),
+                np.stack([r * w * c, -r * w * s, z], axis=1), np.stack([-r * w * w * s, -r * w * w * c, z], axis=1))
+
 
 class FigureEight:
     """Lemniscate of Gerono: x = cx + r sin(w t), y = cy + (r/2) sin(2 w t), z = z0.
@@ -59,6 +67,15 @@ class FigureEight:
         a = np.array([-r * w * w * s1, -2.0 * r * w * w * s2, 0.0])
         return p, v, a
 
+    def sample(self, t):
+        """:meth:`__call__` at every time of the array ``t``: three (len(t), 3) arrays."""
+        r, w = self.r, self.w
+        s1, c1 = np.sin(w * t), np.cos(w * t)
+        s2, c2 = np.sin(2 * w * t), np.cos(2 * w * t)
+        z = np.zeros_like(s1)
+        return (np.stack([self.cx + r * s1, self.cy + 0.5 * r * s2, z + self.z], axis=1),
+                np.stack([r * w * c1, r * w * c2, z], axis=1), np.stack([-r * w * w * s1, -2.0 * r * w * w * s2, z], axis=1))
+
 
 class Hover:
     """A fixed point."""
@@ -68,6 +85,10 @@ class Hover:
 
     def __call__(self, t):
         return self.p.copy(), np.zeros(3), np.zeros(3)
+
+    def sample(self, t):
+        n = len(t)
+        return np.tile(self.p, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
 
 
 class Waypoints:
@@ -108,6 +129,30 @@ class Waypoints:
         acc = ((12 * s - 6) * p0 + (6 * s - 4) * m0 + (-12 * s + 6) * p1 + (6 * s - 2) * m1) / (h * h)
         return pos, vel, acc
 
+    def sample(self, t):
+        """:meth:`__call__` at every time of the array ``t``, the same formulas per row."""
+        t = np.asarray(t, dtype=float)
+        T = self.t[-1]
+        if self.loop:
+            t = t % T
+        n = len(t)
+        pos, vel, acc = np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        before, after = t <= 0.0, t >= T
+        pos[before], pos[after] = self.p[0], self.p[-1]
+        mid = ~(before | after)
+        if mid.any():
+            tm = t[mid]
+            i = np.searchsorted(self.t, tm, side="right") - 1
+            h = (self.t[i + 1] - self.t[i])[:, None]
+            s = ((tm - self.t[i]) / h[:, 0])[:, None]
+            p0, p1, m0, m1 = self.p[i], self.p[i + 1], self.v[i] * h, self.v[i + 1] * h
+            pos[mid] = (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1 \
+                + (s**3 - s**2) * m1
+            vel[mid] = ((6 * s**2 - 6 * s) * p0 + (3 * s**2 - 4 * s + 1) * m0 + (-6 * s**2 + 6 * s) * p1
+                        + (3 * s**2 - 2 * s) * m1) / h
+            acc[mid] = ((12 * s - 6) * p0 + (6 * s - 4) * m0 + (-12 * s + 6) * p1 + (6 * s - 2) * m1) / (h * h)
+        return pos, vel, acc
+
 
 class Hold:
     """``shape``'s first point (at rest) for ``hold`` seconds, then the shape from its start."""
@@ -119,6 +164,14 @@ class Hold:
         if t < self.hold:
             return self.shape(0.0)[0], np.zeros(3), np.zeros(3)
         return self.shape(t - self.hold)
+
+    def sample(self, t):
+        t = np.asarray(t, dtype=float)
+        held = t < self.hold
+        P, V, A = sample_shape(self.shape, np.where(held, self.hold, t) - self.hold)
+        if held.any():
+            P[held], V[held], A[held] = self.shape(0.0)[0], 0.0, 0.0
+        return P, V, A
 
 
 def load_waypoints_csv(path):
@@ -152,7 +205,18 @@ def make_shape(cfg=None):
     return Hold(shape, c.hold) if c.hold > 0.0 else shape
 
 
+def sample_shape(shape, t):
+    """``shape`` at every time of the array ``t``: (positions, velocities, accelerations), three
+    (len(t), 3) arrays. The shapes here evaluate the whole array at once (their ``sample``: the
+    generator samples 76 points every 33 ms, where one call per point cost ~5 us each); any
+    other callable ``t -> (p, v, a)`` is called per point."""
+    sample = getattr(shape, "sample", None)
+    if sample is not None:
+        return sample(np.asarray(t, dtype=float))
+    pts = [shape(float(ti)) for ti in t]
+    return tuple(np.array([pt[k] for pt in pts], dtype=float).reshape(-1, 3) for k in range(3))
+
+
 def sample_horizon(shape, t0, dt, n):
     """Sample ``n + 1`` reference points at t0, t0 + dt, ... Returns three (n+1, 3) arrays."""
-    pts = [shape(t0 + i * dt) for i in range(n + 1)]
-    return tuple(np.array([pt[k] for pt in pts]) for k in range(3))
+    return sample_shape(shape, t0 + np.arange(n + 1) * dt)

@@ -17,11 +17,19 @@ when it compared with the scripted delay). A long stall may even look like a cha
 to the change detector (six slow loop-backs in a row): the pair where ``changes`` rose restarts
 the mean, and eq. 5 is checked from there.
 
-Parameters: ~delay [s], ~compensation (what the estimator under test was configured with).
+The obstacle is published with every UAV prediction while active, and while absent only when it
+became absent and then every ``obstacle_keepalive``. With ``~trace_dir`` (the PACED5G_TRACE the
+launch file gives the estimator), its timing marks are checked: ``odom_cb``, ``predicted`` and
+``published`` in that order for the predictions received, keyed by their measurement_stamp.
+
+Parameters: ~delay [s], ~compensation (what the estimator under test was configured with),
+~trace_dir (optional).
 """
 import bisect
 import copy
+import glob
 import math
+import os
 import threading
 import unittest
 
@@ -30,6 +38,7 @@ import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 
+from paced5g_msgs import trace
 from paced5g_msgs.msg import ControlStamped, DelayEstimate, PredictedState
 
 V = (0.5, -0.25, 0.0)      # UAV velocity [m/s]
@@ -284,6 +293,44 @@ class EstimatorTest(unittest.TestCase):
             self.assertAlmostEqual(o.position.z, z_true, delta=1e-3)
             if not self.compensation:
                 self.assertEqual(tau, 0.0)
+        self._check_obstacle_cadence(obstacle)
+        self._check_trace(uav)
+
+    def _check_obstacle_cadence(self, obstacle):
+        """Active: every UAV prediction (~100 Hz); absent: at once, then every keep-alive."""
+        keepalive = float(rospy.get_param("state_estimator/obstacle_keepalive"))
+        made = [(o.header.stamp.to_sec(), o.active) for o in obstacle]
+        last_active = max(i for i, (_, a) in enumerate(made) if a)
+        absent = [t for t, a in made[last_active + 1:]]
+        self.assertGreaterEqual(len(absent), 3)
+        self.assertLess(absent[0] - made[last_active][0], 0.05, "the obstacle's going absent was not sent at once")
+        gaps = [b - a for a, b in zip(absent, absent[1:])]
+        self.assertGreaterEqual(min(gaps), keepalive - 1e-6, "an absent obstacle was sent more often than its keep-alive")
+        active = [t for t, a in made if a]
+        self.assertLess(sorted(b - a for a, b in zip(active, active[1:]))[len(active) // 2], 0.02,
+                        "an active obstacle is not sent with every UAV prediction")
+
+    def _check_trace(self, uav):
+        directory = rospy.get_param("~trace_dir", "")
+        if not directory:
+            return
+        keys = {trace.stamp_ns(m.measurement_stamp) for m in uav}
+        done = []
+        deadline = rospy.get_time() + 5.0     # the tracer appends every 0.5 s
+        while rospy.get_time() < deadline:
+            marks = {}
+            for path in glob.glob(os.path.join(directory, "state_estimator-*.csv")):
+                for event, key, _value, t in trace.read(path):
+                    marks.setdefault(key, {}).setdefault(event, t)
+            done = [k for k in keys if len(marks.get(k, {})) == 3]
+            if len(done) >= 0.9 * len(keys):
+                break
+            rospy.sleep(0.2)
+        self.assertGreaterEqual(len(done), 0.9 * len(keys), "timing marks missing")
+        for k in done:
+            m = marks[k]
+            self.assertLessEqual(m["odom_cb"], m["predicted"])
+            self.assertLessEqual(m["predicted"], m["published"])
 
 
 if __name__ == "__main__":
