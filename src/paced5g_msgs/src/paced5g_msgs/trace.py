@@ -17,6 +17,7 @@ Lines are buffered in memory and appended to the file by a daemon thread every
 """
 import atexit
 import os
+import sys
 import threading
 import time
 
@@ -68,11 +69,21 @@ class Tracer:
 
     def _flusher(self):
         while not self._stop.wait(self.period):
-            self.flush()
+            try:
+                self.flush()
+            except OSError as e:           # the directory went away: stop tracing, say so once
+                self.enabled = False
+                self.mark = _Off.mark.__get__(self)
+                sys.stderr.write("trace: %s: %s; timing marks of this process stop here\n" % (self.path, e))
+                return
 
     def close(self):
         self._stop.set()
-        self.flush()
+        if self.enabled:
+            try:
+                self.flush()
+            except OSError:
+                pass                       # at exit: the directory is gone (reported by the flusher)
 
 
 def tracer(name, environ=None):

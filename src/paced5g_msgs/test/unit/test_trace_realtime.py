@@ -47,6 +47,24 @@ def test_tracer_names_its_file_by_node_and_pid(tmp_path):
     assert trace.read(str(path)) and trace.read(str(path))[0][:3] == ("x", 1, 0)
 
 
+def test_a_removed_directory_stops_the_marks_without_killing_anything(tmp_path, capfd):
+    d = tmp_path / "gone"
+    d.mkdir()
+    t = trace.Tracer(str(d / "n.csv"), period=0.01)
+    t.mark("a", 1)
+    (d / "n.csv").unlink()
+    d.rmdir()
+    t.mark("b", 2)
+    for _ in range(500):                      # the flusher notices within a few periods
+        if not t.enabled:
+            break
+        threading.Event().wait(0.01)
+    assert not t.enabled
+    t.mark("c", 3)                            # a no-op now
+    t.close()
+    assert "timing marks of this process stop here" in capfd.readouterr().err
+
+
 def test_a_line_cut_by_a_kill_is_skipped(tmp_path):
     p = tmp_path / "cut.csv"
     p.write_text("a,1,0,1.0\nb,2,0,2.0\nc,3,0\nd,x,0,4.0\n")
