@@ -56,9 +56,11 @@ class Pod:
             src = v.get("configMap") or v.get("secret") or {}
             items = src.get("items") or [{"key": k, "path": k} for k in data]
             for it in items:
-                with open(os.path.join(d, it["path"]), "wb") as f:
+                path = os.path.join(d, it["path"])
+                with open(path, "wb") as f:
                     value = data[it["key"]]
                     f.write(value if isinstance(value, bytes) else value.encode())
+                os.chmod(path, it.get("mode", src.get("defaultMode", 0o644)))   # as a kubelet does
             res[v["name"]] = d
         return res
 

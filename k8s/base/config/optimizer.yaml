@@ -13,8 +13,8 @@ optimizer:
       extra_iterations: 2 # more while the new plan still enters the sphere by more than ...
       extra_iterations_threshold: 0.02  # ... this [m] (a ball just thrown)
       regularisation: 1.0e-8
-      hpipm: {mode: speed_abs, iter_max: 50, res_g_max: 1.0e-6, res_b_max: 1.0e-6, res_d_max: 1.0e-6, res_m_max: 1.0e-6,
-              pred_corr: 0}
+      hpipm: {mode: speed, iter_max: 50, mu0: 1.0, res_g_max: 1.0e-6, res_b_max: 1.0e-6, res_d_max: 1.0e-6,
+              res_m_max: 1.0e-6, pred_corr: 1}   # why: solvers.RtiHpipm (speed_abs stops early here)
     ipopt:
       codegen: true
       ipopt: {tol: 1.0e-6, max_iter: 100, mu_strategy: adaptive, max_wall_time: 0.1}

@@ -15,13 +15,14 @@ udp_tunnel:
   replay_window: 1024         # datagrams
   stats_period: 1.0           # [s] tunnel/stats
   socket_buffer: 4194304      # [B] SO_RCVBUF/SO_SNDBUF request (capped by net.core.rmem_max)
-  # Topic options: latest_only (in), rate_limit [msg/s], queue_size (rospy queues), subscribe
-  # (out), direct_publish (in; off here): publish synchronously from the receive thread instead of
-  # through rospy's queue thread -- about half the CPU per message and a lower latency
-  # (bench/bench_tunnel.py), but a subscriber that stops reading (a hung pod, a stuck rosbag)
-  # would stall the whole receive path once its TCP buffer is full.
+  # Topic options: latest_only (in), rate_limit [msg/s], queue_size (rospy queues; unused with
+  # direct_publish), subscribe (out), direct_publish (in; on here): publish synchronously from the
+  # receive thread instead of through rospy's queue thread per subscriber -- less CPU per message
+  # and a lower latency (README "Performance"). Safe because its writes never wait: a subscriber
+  # whose socket buffer is full (a hung pod, a stuck rosbag) is disconnected and reconnects,
+  # instead of stalling the whole receive path (rosio.BoundedWrites).
   topics:
     - {id: 1, name: cmd_stamped, type: paced5g_msgs/ControlStamped, direction: out, queue_size: 10}
-    - {id: 2, name: uav/odometry, type: nav_msgs/Odometry, direction: in, latest_only: true, queue_size: 1}
-    - {id: 3, name: obstacle/odometry, type: nav_msgs/Odometry, direction: in, latest_only: true, queue_size: 1}
-    - {id: 4, name: cmd_old, type: paced5g_msgs/ControlStamped, direction: in, queue_size: 10}
+    - {id: 2, name: uav/odometry, type: nav_msgs/Odometry, direction: in, latest_only: true, queue_size: 1, direct_publish: true}
+    - {id: 3, name: obstacle/odometry, type: nav_msgs/Odometry, direction: in, latest_only: true, queue_size: 1, direct_publish: true}
+    - {id: 4, name: cmd_old, type: paced5g_msgs/ControlStamped, direction: in, queue_size: 10, direct_publish: true}

@@ -26,6 +26,7 @@ N_MOTORS = 4
 PWM_MAX_DRIVER = 60000.0  # crazyflie_ros clamps linear.z to [0, 60000]
 PWM_MAX = 65535.0         # 16-bit motor command
 ANGLE_MAX_DEG = 30.0      # firmware/driver roll and pitch limit (docs/sources.md#crazyflie)
+YAW_RATE_MAX_DEG = 200.0  # yaw rate limit [deg/s]: the crazyflie_ros driver's documented range (paced5g_sim.driver)
 
 
 def pwm_to_motor_thrust(pwm):
@@ -60,8 +61,9 @@ def command_to_twist_fields(thrust, roll, pitch, yaw_rate=0.0):
     """u = (F [N], phi_d [rad], theta_d [rad], yaw rate [rad/s]) -> cmd_vel fields.
 
     Returns a dict with keys ``linear_x``, ``linear_y``, ``linear_z``, ``angular_z``, in the
-    driver's units, clamped to its limits. Non-finite inputs raise ValueError: the caller must
-    count and drop such a command rather than send it to the motors.
+    driver's units, clamped to its limits (the yaw rate too: the driver passes any value on, and
+    an authentic but wrong 1e9 rad/s would spin the drone). Non-finite inputs raise ValueError:
+    the caller must count and drop such a command rather than send it to the motors.
     """
     vals = (thrust, roll, pitch, yaw_rate)
     if not all(math.isfinite(float(v)) for v in vals):
@@ -71,7 +73,7 @@ def command_to_twist_fields(thrust, roll, pitch, yaw_rate=0.0):
         "linear_x": clamp(math.degrees(pitch), ANGLE_MAX_DEG),
         "linear_y": clamp(math.degrees(roll), ANGLE_MAX_DEG),
         "linear_z": min(thrust_to_pwm(thrust), PWM_MAX_DRIVER),
-        "angular_z": math.degrees(yaw_rate),
+        "angular_z": clamp(math.degrees(yaw_rate), YAW_RATE_MAX_DEG),
     }
 
 

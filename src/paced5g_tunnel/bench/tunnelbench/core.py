@@ -103,7 +103,9 @@ def run_core(seconds):
     return rows
 
 
-def core_rate_receiver(key_hex, port, q):
+def core_rate_receiver(key_hex, port, q, check_only=False):
+    """The edge side of core_rate; ``check_only``: the node's edge codecs (layout check, no genpy
+    decode); steps told apart by child_frame_id "e<k>", read from its bytes (k < 10)."""
     from paced5g_tunnel import rosio
     from paced5g_tunnel.config import TunnelConfig
     from paced5g_tunnel.endpoint import Endpoint
@@ -111,7 +113,7 @@ def core_rate_receiver(key_hex, port, q):
     counts, cpu = {}, {}
 
     def handler(t, msg, payload, d):
-        e = msg.child_frame_id
+        e = "e%d" % (payload[16 + 5 + 4 + 1] - 48) if check_only else msg.child_frame_id
         if e not in counts:
             counts[e] = 0
             cpu[e] = [time.process_time(), 0.0]
@@ -119,13 +121,16 @@ def core_rate_receiver(key_hex, port, q):
         cpu[e][1] = time.process_time()
 
     cfg = TunnelConfig.from_dict(params("edge", listen="127.0.0.1:%d" % port))
-    Endpoint(cfg, bytes.fromhex(key_hex), handler=handler, codecs=rosio.codecs_for(cfg.topics)).start()
+    codecs = rosio.codecs_for(cfg.topics)
+    if check_only:
+        codecs = {tid: c.checker() for tid, c in codecs.items()}
+    Endpoint(cfg, bytes.fromhex(key_hex), handler=handler, codecs=codecs).start()
     q.put("ready")
     q.get()           # "done"
     q.put({e: (counts[e], (cpu[e][1] - cpu[e][0]) / max(1, counts[e] - 1)) for e in counts})
 
 
-def core_rate(rates, secs):
+def core_rate(rates, secs, check_only=False):
     """Odometry at each rate from an onboard Endpoint to an edge one in a child process.
 
     Returns ([(rate, sent, sender CPU s/msg)], {step: (received, receiver CPU s/msg)}, Odometry bytes).
@@ -139,7 +144,7 @@ def core_rate(rates, secs):
     key = keyfile.generate_key().hex()
     port = free_port()
     q = mp.Queue()
-    child = mp.Process(target=core_rate_receiver, args=(key, port, q))
+    child = mp.Process(target=core_rate_receiver, args=(key, port, q, check_only))
     child.start()
     q.get(timeout=30)
     cfg = TunnelConfig.from_dict(params("onboard", listen="127.0.0.1:0", peer="127.0.0.1:%d" % port))

@@ -15,7 +15,7 @@ from tunnelbench.graphs import Graphs
 
 def run_ros_latency(seconds, tmp):
     cases = [("bare rospy pair, one master (round trip: the probe republishes)", False, None),
-             ("tunnel, two masters (shipped config)", True, None),
+             ("tunnel, two masters, edge queued publish", True, bench_configs(tmp, "queued", direct=False)),
              ("tunnel, two masters, edge direct_publish", True, bench_configs(tmp, "direct", direct=True))]
     rows = []
     for name, tunnel, cfgs in cases:
@@ -86,6 +86,7 @@ def ros_rate(tunnel, rates, secs, tmp, cfgs):
 
 def run_rate(rates, tmp, secs=3.0):
     core, got, size = core_rate(rates, secs)
+    _, got_checked, _ = core_rate(rates, secs, check_only=True)
     # ROS path through both nodes (queue sizes 1000 for the test, queued and direct publishing),
     # and a bare pair for reference
     bare = ros_rate(False, rates, secs, tmp, None)
@@ -94,17 +95,20 @@ def run_rate(rates, tmp, secs=3.0):
     print("\n3. Sustained odometry rate, onboard -> edge, without loss? (%.0f s per step; Odometry %d B)"
           % (secs, size))
     print("| offered [msg/s] | core: received / sent | core CPU/msg: sender | receiver "
+          "| receiver, layout check only (the node's edge codecs) "
           "| ROS bare pair: received / published | ROS tunnel queued: received / published "
           "[sent by onboard node; edge kernel drops] | CPU/msg onboard node | edge node "
           "| ROS tunnel direct_publish: received / published [sent; drops] | CPU/msg onboard node | edge node |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     mark = lambda a, b: "%d / %d%s" % (a, b, "" if a == b else " (loss)")  # noqa: E731
     for k, (rate, n, cpu_s) in enumerate(core):
         rc, rcpu = got.get("e%d" % k, (0, float("nan")))
+        rcc, rccpu = got_checked.get("e%d" % k, (0, float("nan")))
         cells = []
         for ts, tr, cpu, node_sent, kdrops in (queued[k], direct[k]):
             cells.append("%s [%d; %d] | %.1f us | %.1f us" % (
                 mark(tr, ts), node_sent, kdrops, cpu["onboard"] / max(1, tr) * 1e6, cpu["edge"] / max(1, tr) * 1e6))
-        print("| %d | %s | %.1f us | %.1f us | %s | %s |" % (
-            rate, mark(rc, n), cpu_s * 1e6, rcpu * 1e6, mark(bare[k][1], bare[k][0]), " | ".join(cells)))
+        print("| %d | %s | %.1f us | %.1f us | %.1f us (%d received) | %s | %s |" % (
+            rate, mark(rc, n), cpu_s * 1e6, rcpu * 1e6, rccpu * 1e6, rcc, mark(bare[k][1], bare[k][0]),
+            " | ".join(cells)))
     return core, got, bare, queued, direct

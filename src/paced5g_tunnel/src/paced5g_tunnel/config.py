@@ -54,6 +54,8 @@ class TunnelConfig(Params):
     peer: tuple = None          # (host, port) the onboard endpoint dials (required for onboard)
     key_file: str = ""
     key_env: str = "PACED5G_TUNNEL_KEY"
+    link: str = ""              # this drone/edge pair's name, the same at both ends, in the key schedule
+                                # (crypto.py): needed only where several pairs share one key
     insecure: bool = False
     max_datagram: int = DEFAULT_MAX_DATAGRAM   # UDP payload bytes, sent and accepted
     max_message: int = 1 << 16                 # largest serialized message [B]
@@ -107,6 +109,8 @@ class TunnelConfig(Params):
     def check(self):
         if self.role == "onboard" and self.peer is None:
             raise ValueError("the onboard endpoint needs ~peer (host:port of the edge or link emulator)")
+        if len(self.link) > 64 or not all(c.isascii() and (c.isalnum() or c in "-_.") for c in self.link):
+            raise ValueError("link must be at most 64 letters, digits, '-', '_' or '.', got %r" % (self.link,))
         if not 128 <= self.max_datagram <= 65507:
             raise ValueError("max_datagram must be in [128, 65507], got %d" % self.max_datagram)
         if self.replay_window < 64:

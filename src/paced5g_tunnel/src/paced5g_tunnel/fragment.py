@@ -4,10 +4,25 @@ The receiver holds partial messages for at most ``timeout`` seconds, at most ``m
 of them and at most ``max_bytes`` in total: a lost fragment or a peer sending junk can cost a
 bounded amount of memory and nothing else. Every message given up is reported through
 ``on_drop(topic_id, reason)`` so it is counted, never silently lost.
+
+The bound is on memory, not on payload bytes: fragments are kept in a dict (a fragment count
+costs nothing until its fragments arrive; a list of ``count`` slots let an insider's count of
+65535 take 512 KiB per partial message, 32 MiB for 64 of them), each is charged its length plus
+FRAGMENT_COST and each partial message PARTIAL_COST (measured with tracemalloc: ~100 B and
+~300 B), and a count is refused when ``max_message`` could not need it: at most
+ceil(max_message / MIN_FRAGMENT), and (count - 1) non-last fragments must fit in max_message.
 """
 from collections import OrderedDict
 
 MAX_FRAGMENTS = 0xFFFF
+MIN_FRAGMENT = 32      # [B] no non-last fragment is shorter (config: max_datagram >= 128, headers < 96 B)
+FRAGMENT_COST = 128    # [B] charged per held fragment on top of its bytes (bytes object, dict slot, key)
+PARTIAL_COST = 512     # [B] charged per partial message (its record and dict)
+
+
+def max_fragments(max_message):
+    """The largest fragment count a message of at most ``max_message`` bytes can have."""
+    return min(MAX_FRAGMENTS, max(1, -(-int(max_message) // MIN_FRAGMENT)))
 
 
 def split(payload, fragment_size):
@@ -29,7 +44,7 @@ class _Partial:
     def __init__(self, topic_id, count, now):
         self.topic_id = topic_id
         self.count = count
-        self.parts = [None] * count
+        self.parts = {}     # index -> bytes: memory grows with what arrived, not with the claimed count
         self.received = 0
         self.nbytes = 0
         self.chunk = None   # length of the non-last fragments (all equal)
@@ -44,9 +59,10 @@ class Reassembler:
         self.max_bytes = int(max_bytes)
         self.max_pending = int(max_pending)
         self.max_message = int(max_message)
+        self.max_count = max_fragments(max_message)
         self.on_drop = on_drop or (lambda topic_id, reason: None)
         self._pending = OrderedDict()   # key -> _Partial, oldest first
-        self.bytes_held = 0
+        self.bytes_held = 0             # memory charged: fragment bytes + FRAGMENT_COST each + PARTIAL_COST each
 
     def __len__(self):
         return len(self._pending)
@@ -55,23 +71,34 @@ class Reassembler:
         """Add one fragment. Returns the whole payload when complete, else None.
 
         Inconsistent fragments drop the message ("bad_fragment"), one bigger than
-        ``max_message`` is refused ("too_large"), memory pressure evicts the oldest partial
-        message ("reassembly_overflow").
+        ``max_message`` (or a count it could not need) is refused ("too_large"), memory
+        pressure evicts the oldest partial message ("reassembly_overflow").
         """
+        if not 0 <= index < count:
+            self.on_drop(topic_id, "bad_fragment")
+            return None
+        last = index == count - 1
+        if not last and len(data) < MIN_FRAGMENT:
+            if key in self._pending:
+                self._discard(key, "bad_fragment")
+            else:
+                self.on_drop(topic_id, "bad_fragment")
+            return None
         p = self._pending.get(key)
         if p is None:
-            if (count - 1) * len(data) > self.max_message:
+            if count > self.max_count or (not last and (count - 1) * len(data) > self.max_message):
                 self.on_drop(topic_id, "too_large")
                 return None
             p = _Partial(topic_id, count, now)
             self._pending[key] = p
-        elif p.topic_id != topic_id or p.count != count or p.parts[index] is not None:
+            self.bytes_held += PARTIAL_COST
+        elif p.topic_id != topic_id or p.count != count or index in p.parts:
             self._discard(key, "bad_fragment")
             return None
-        if index < count - 1:
+        if not last:
             if p.chunk is None:
                 p.chunk = len(data)
-            if len(data) != p.chunk or len(data) == 0:
+            if len(data) != p.chunk:
                 self._discard(key, "bad_fragment")
                 return None
         if p.nbytes + len(data) > self.max_message:
@@ -80,11 +107,10 @@ class Reassembler:
         p.parts[index] = data
         p.received += 1
         p.nbytes += len(data)
-        self.bytes_held += len(data)
+        self.bytes_held += len(data) + FRAGMENT_COST
         if p.received == p.count:
-            del self._pending[key]
-            self.bytes_held -= p.nbytes
-            return b"".join(p.parts)
+            self._release(key, p)
+            return b"".join(p.parts[i] for i in range(p.count))
         self._enforce_bounds(key)
         return None
 
@@ -95,10 +121,14 @@ class Reassembler:
             if oldest == keep:
                 break
 
+    def _release(self, key, p):
+        del self._pending[key]
+        self.bytes_held -= p.nbytes + p.received * FRAGMENT_COST + PARTIAL_COST
+
     def _discard(self, key, reason):
-        p = self._pending.pop(key, None)
+        p = self._pending.get(key)
         if p is not None:
-            self.bytes_held -= p.nbytes
+            self._release(key, p)
             self.on_drop(p.topic_id, reason)
 
     def expire(self, now):

@@ -23,8 +23,14 @@ from 1 again but stamps later, so it passes). If only such commands arrive for
 ``resync_after`` seconds, the order reference is forgotten (``seq_resyncs``); a freshness
 resync forgets it too.
 
-#13 refines the age bound with the tunnel's authenticated ping exchange (an RTT-based bound on
-the true age instead of a_min); it replaces :meth:`CommandFreshness._age_verdict` only.
+The bound that an on-path attacker cannot stretch is :class:`LinkClock` (issue #13), applied by
+the onboard endpoint to every datagram it delivers, before the arbiter sees it: the edge clock's
+offset is bounded by the authenticated ping exchange (an interval no delay can move), and a
+message whose worst-case age since its authenticated send time (the datagram header's
+``time_ns``, taken after the solve) exceeds the latest RTT + ``transit_margin``, or in any case
+``max_transit``, is refused (``too_old``), so a downlink held back and released never refreshes
+the failsafe timer. The a_min check here stays as the second line: it also sees what the tunnel
+cannot (a backlog inside the edge, before the send).
 """
 import collections
 import math
@@ -44,10 +50,22 @@ class FreshnessParams(Params):
     window: float = 10.0       # [s] a_min is the minimum of a over this long
     max_age: float = 0.3       # [s] a - a_min above this: stale
     resync_after: float = 1.0  # [s] of nothing but refused commands before the reference restarts
+    # the tunnel's transit check (LinkClock, applied by the onboard endpoint)
+    transit_margin: float = 0.15  # [s] a message whose worst-case age since its send time exceeds the
+                                  # latest RTT + this: too_old (the issue's Ts + margin: sent after the solve)
+    max_transit: float = 0.5      # [s] worst-case age above this: too_old whatever the RTT (the
+                                  # Crazyflie's own setpoint timeout; see the README, "The transit bound")
+    clock_drift: float = 1e-3     # [s/s] how fast the two clocks may drift apart: the interval of the
+                                  # offset widens by this (NTP slews each clock by at most 500 ppm)
 
     def check(self):
         if not (self.window > 0 and self.max_age > 0 and self.resync_after > 0):
             raise ValueError("freshness: window, max_age and resync_after must be positive")
+        if not (self.transit_margin > 0 and self.max_transit > 0):
+            raise ValueError("freshness: transit_margin and max_transit must be positive")
+        if not 5e-4 <= self.clock_drift < 0.1:
+            raise ValueError("freshness: clock_drift must be in [5e-4, 0.1) s/s (NTP alone slews a clock "
+                             "by up to 5e-4), got %r" % (self.clock_drift,))
 
 
 class _RefusedRun:
@@ -123,3 +141,105 @@ class CommandFreshness:
             q.pop()
         q.append((now, a))
         return None
+
+
+TOO_OLD = "too_old"     # the tunnel's transit check: held or delayed in transit
+NO_CLOCK = "no_clock"   # no ping answered yet in this pairing: the age cannot be known
+
+
+class LinkClock:
+    """The peer's clock offset and the round trip, from authenticated pings; a datagram's transit age.
+
+    A ping leaves at t1 (our monotonic clock); the peer's answer carries its wall clock t2 (when it
+    was sent) in the authenticated header and arrives at t4. The answer left at some instant of
+    [t1, t4] of our clock, so the offset theta (peer clock - ours) lies in [t2 - t4, t2 - t1]
+    *whatever the delays were*: an attacker who holds pings, answers or both only widens that
+    interval, never moves it off the truth. So the clock keeps the intersection of every ping's
+    interval, widened by ``clock_drift`` per second of age (the clocks drift apart; NTP slews each
+    by at most 500 ppm): held pings leave it where the fast ones put it. A new interval that does not
+    overlap it cannot come from delays, only from a step of a clock (NTP): the intersection restarts
+    on it (``steps``).
+
+    A datagram the peer stamped s is at most  now - s + hi + drift * (time since the last ping)
+    old (the worst case over the interval [lo, hi]); it is refused (``too_old``) when that exceeds
+    min(latest RTT + ``transit_margin``, ``max_transit``). The RTT term follows a slow link (a delay
+    of everything, pings too, which the edge's loop-back also sees); ``max_transit`` caps the age of
+    any command flown, whatever an attacker does with the pings.
+
+    The receive path inlines the check as  now * rate + cutoff > s  (``rate`` = 1 + drift).
+    """
+
+    def __init__(self, params=None, max_pings=16):
+        self.p = params if isinstance(params, FreshnessParams) else FreshnessParams.from_dict(params)
+        self._pings = collections.OrderedDict()   # wall-clock stamp [ns] of a ping -> t1 (monotonic)
+        self._max_pings = max_pings
+        self.rate = 1.0 + self.p.clock_drift
+        self.steps = 0        # clock steps seen (intervals that did not overlap)
+        self.reset()
+
+    def reset(self):
+        """Another peer instance: its clock may be another machine's."""
+        self.lo = self.hi = self._t = None        # the intersection [s] (peer - ours) as of our time _t
+        self.rtt = None                           # latest round trip [s]
+        self.cutoff = None    # a datagram stamped s [s] is too old if now * rate + cutoff > s
+
+    @property
+    def theta(self):
+        """The middle of the offset's interval [s] (None before a ping)."""
+        return None if self.lo is None else (self.lo + self.hi) / 2.0
+
+    @property
+    def half_width(self):
+        """Half the width of the offset's interval as of the last ping [s]."""
+        return None if self.lo is None else (self.hi - self.lo) / 2.0
+
+    def ping_sent(self, stamp_ns, now):
+        """We sent a ping stamped ``stamp_ns`` (the header's time_ns) at ``now`` (monotonic)."""
+        self._pings[stamp_ns] = now
+        while len(self._pings) > self._max_pings:
+            self._pings.popitem(last=False)
+
+    def answer(self, echo_ns, peer_ns, now):
+        """An authenticated answer to the ping stamped ``echo_ns``, sent at the peer's ``peer_ns``.
+        Returns the round trip [s] or None (not one of our pings, or answered already)."""
+        t1 = self._pings.pop(echo_ns, None)
+        if t1 is None or now < t1:
+            return None
+        t2 = peer_ns * 1e-9
+        lo, hi = t2 - now, t2 - t1
+        if self.lo is not None:
+            g = self.p.clock_drift * (now - self._t)
+            plo, phi = self.lo - g, self.hi + g
+            if lo <= phi and hi >= plo:
+                lo, hi = max(lo, plo), min(hi, phi)
+            else:
+                self.steps += 1                    # a clock stepped: start again from this ping
+        self.lo, self.hi, self._t = lo, hi, now
+        r = now - t1
+        self.rtt = r
+        self.cutoff = hi - self.p.clock_drift * now - self.limit()
+        return r
+
+    def limit(self):
+        """The largest worst-case age accepted now [s]."""
+        return min(self.rtt + self.p.transit_margin, self.p.max_transit)
+
+    def age(self, peer_ns, now):
+        """How long ago (our clock) the peer sent a datagram stamped ``peer_ns``, by the middle of
+        the interval [s]; None: no sample."""
+        if self.lo is None:
+            return None
+        return now - peer_ns * 1e-9 + self.theta
+
+    def worst_age(self, peer_ns, now):
+        """The most it can be [s] (the edge of the interval, widened by the drift since); None: no sample."""
+        if self.lo is None:
+            return None
+        return now - peer_ns * 1e-9 + self.hi + self.p.clock_drift * (now - self._t)
+
+    def verdict(self, peer_ns, now):
+        """None if a datagram stamped ``peer_ns`` may be delivered now, else NO_CLOCK or TOO_OLD
+        (what the endpoint's inlined check decides)."""
+        if self.cutoff is None:
+            return NO_CLOCK
+        return TOO_OLD if now * self.rate + self.cutoff > peer_ns * 1e-9 else None

@@ -3,7 +3,9 @@
 Accepts each ``seq`` at most once, and any ``seq`` within ``size`` of the highest one seen, so
 datagrams reordered by the network are still accepted while duplicates and replays are not.
 ``check`` runs before authentication (cheap), ``update`` only after it succeeded, so forged
-packets never move the window.
+packets never move the window. ``seal_through`` refuses everything up to a sequence number for
+good: a session first seen by this process may have older datagrams, never seen here, inside
+the window (recordings), and nothing at or below the datagram that confirmed it is wanted.
 """
 
 
@@ -24,6 +26,13 @@ class ReplayWindow:
             return True
         d = self.top - seq
         return d < self.size and seq > 0 and not (self._mask >> d) & 1
+
+    def seal_through(self, seq):
+        """From now on refuse every ``seq`` <= ``seq`` (and anything the window already refused)."""
+        if seq >= self.top:
+            self.top, self._mask = seq, self._full
+        else:
+            self._mask |= self._full & ~((1 << (self.top - seq)) - 1)
 
     def update(self, seq):
         """Record ``seq`` as accepted (call after ``check`` and authentication)."""

@@ -1,15 +1,34 @@
-"""Which sender sessions of the peer this endpoint accepts (ROS-free).
+"""The handshake that pairs two live endpoint processes, and what each remembers (ROS-free).
 
-A datagram that authenticates under an unseen session id proves only that it was made with the
-key at *some* time: it may be a recording from an earlier run of the peer, replayed. Data from
-such a session is therefore not delivered until the session answers a fresh challenge: this
-endpoint sends a random 64-bit ``challenge`` in a control record, and the session becomes
-*confirmed* when one of its authenticated control records echoes it (within ``challenge_ttl``).
-Only a live holder of the key can do that. Confirming a new session retires the previous one
-(the peer restarted); datagrams of retired sessions are dropped before any cryptography.
+Every process draws a random 64-bit *instance* id at start; its control records carry it as
+their session id. An authentic control record proves only that it was made with the key at
+*some* time: it may be a recording of an earlier run, replayed. So a pairing is made only from
+records that echo a nonce the receiving process drew itself, recently:
 
-Sessions are only ever created for datagrams that authenticated, so forged traffic creates no
-state; the tables are bounded (LRU) in any case.
+1. The onboard endpoint (the one that dials) puts a fresh challenge c_O in every control record.
+2. The edge answers a record of an instance it is not paired with by sending, to the record's
+   source address, ``(echo=c_O, challenge=c_E, paired=0)`` with a fresh c_E (a *response*;
+   budgeted per source address, it carries nothing that can steer the edge or the drone). One
+   response is pending per instance: while it is young (``challenge_ttl`` / 2) every later
+   request of that instance gets the same (c_O, c_E) again, so a confirmation in flight matches
+   whatever the round trip, and a recording of one instance cannot fill the table.
+3. The onboard endpoint pairs on a response that echoes one of its challenges of the last
+   ``challenge_ttl`` s, forgets all its earlier challenges (a relayed old response can never
+   pair again), and confirms to its configured peer with ``(echo=c_E, paired=c_O)``.
+4. The edge pairs on a record of the instance it responded to that echoes c_E with that c_O.
+
+Both then carry ``(echo=theirs, paired=ours)`` in their control records (``in_pairing``). The
+traffic keys of a pairing are derived from both instance ids and both challenges (crypto.py), so
+the traffic of every pairing is new to the network, and its sessions start at seq 1. A new
+pairing retires the previous one's traffic session id (dropped before any cryptography from then
+on), but never its peer *instance*: that process may be alive (a second edge holding the key, a
+pairing an attacker made by relaying), and must be able to pair again by echoing a fresh nonce.
+Its control window is kept, so its recorded records stay refused.
+
+Replay state of control records is kept per peer instance (LRU, ``max_instances``): a replayed
+record of an instance seen before is refused (``replay``) however many others came in between,
+and a pairing seals its instance's window through the confirming record (nothing at or below it
+is accepted).
 """
 import os
 import struct
@@ -17,17 +36,7 @@ from collections import OrderedDict, deque
 
 from paced5g_tunnel.replay import ReplayWindow
 
-
-class PeerSession:
-    __slots__ = ("sid", "cipher", "window", "confirmed", "last_seen", "challenge")
-
-    def __init__(self, sid, cipher, window_size, now):
-        self.sid = sid
-        self.cipher = cipher
-        self.window = ReplayWindow(window_size)
-        self.confirmed = False
-        self.last_seen = now
-        self.challenge = 0   # latest challenge this session sent us (we echo it)
+ROLES = ("edge", "onboard")
 
 
 def random_u64(rng=os.urandom):
@@ -38,43 +47,77 @@ def random_u64(rng=os.urandom):
             return v
 
 
-class PeerSessions:
-    def __init__(self, keyring, direction, window_size=1024, max_pending=8, max_retired=64,
-                 challenge_ttl=5.0, challenge_refresh=0.2, rng=os.urandom):
+class Pairing:
+    """One pairing with a live peer instance: both traffic sessions and the nonces behind them."""
+
+    __slots__ = ("peer", "ours", "theirs", "rx_sid", "rx_cipher", "window", "tx_sid", "tx_cipher", "since")
+
+    def __init__(self, peer, ours, theirs, rx, tx, window_size, now):
+        self.peer, self.ours, self.theirs = peer, ours, theirs
+        self.rx_sid, self.rx_cipher = rx
+        self.tx_sid, self.tx_cipher = tx
+        self.window = ReplayWindow(window_size)
+        self.since = now
+
+    @property
+    def sid(self):
+        """The peer's traffic session id (what "the peer's session" means to stats and tests)."""
+        return self.rx_sid
+
+
+class _Lru(OrderedDict):
+    """An OrderedDict that forgets its oldest entries beyond ``limit``."""
+
+    def __init__(self, limit):
+        OrderedDict.__init__(self)
+        self.limit = limit
+
+    def put(self, k, v):
+        self[k] = v
+        self.move_to_end(k)
+        while len(self) > self.limit:
+            self.popitem(last=False)
+
+
+class Handshake:
+    def __init__(self, keyring, role, instance, window_size=1024, control_window=64, max_instances=4096,
+                 max_retired=256, max_pending=256, challenge_ttl=5.0, challenge_refresh=0.2, rng=os.urandom):
+        if role not in ROLES:
+            raise ValueError("role must be 'edge' or 'onboard', got %r" % (role,))
         self.keyring = keyring
-        self.direction = direction          # direction of the traffic we receive
+        self.role = role
+        self.instance = instance
         self.window_size = window_size
-        self.max_pending = max_pending
-        self.max_retired = max_retired
+        self.control_window = control_window
         self.challenge_ttl = challenge_ttl
         self.challenge_refresh = challenge_refresh
         self._rng = rng
-        self.current = None                 # the confirmed PeerSession
-        self._pending = OrderedDict()       # sid -> PeerSession (authenticated, unconfirmed)
-        self._retired = OrderedDict()       # sid -> None
-        self._challenges = deque()          # (value, t_issued), newest last
+        self.current = None                        # the Pairing
+        self._windows = _Lru(max_instances)        # peer instance -> ReplayWindow of its control records
+        self._retired = _Lru(max_retired)          # traffic session ids of replaced pairings
+        self._challenges = deque()                 # onboard: (value, t_issued), newest last
+        self._pending = _Lru(max_pending)          # edge: instance -> (c_E, c_O, t_issued), one each
 
+    # ------------------------------------------------------------ replay state
     def is_retired(self, sid):
         return sid in self._retired
 
-    def get(self, sid):
-        """The known (current or pending) session ``sid``, or None."""
-        if self.current is not None and self.current.sid == sid:
-            return self.current
-        return self._pending.get(sid)
+    def window(self, instance):
+        """The replay window of a peer instance's control records, or None if never seen."""
+        w = self._windows.get(instance)
+        if w is not None:
+            self._windows.move_to_end(instance)
+        return w
 
-    def candidate(self, sid, now):
-        """A not-yet-stored session object to try an unseen ``sid`` with (derives its key)."""
-        return PeerSession(sid, self.keyring.cipher(sid, self.direction), self.window_size, now)
+    def remember(self, instance):
+        """A new window for an instance whose first record just authenticated."""
+        w = ReplayWindow(self.control_window)
+        self._windows.put(instance, w)
+        return w
 
-    def admit(self, s):
-        """Remember an unseen session after one of its datagrams authenticated."""
-        self._pending[s.sid] = s
-        while len(self._pending) > self.max_pending:
-            self._pending.popitem(last=False)
-
+    # ------------------------------------------------------------ nonces
     def issue_challenge(self, now):
-        """The challenge to send now: reused for ``challenge_refresh`` s, then a fresh one."""
+        """Onboard: the challenge to send now (reused for ``challenge_refresh`` s, then fresh)."""
         if self._challenges and now - self._challenges[-1][1] < self.challenge_refresh:
             return self._challenges[-1][0]
         v = random_u64(self._rng)
@@ -83,7 +126,8 @@ class PeerSessions:
             self._challenges.popleft()
         return v
 
-    def echo_valid(self, echo, now):
+    def challenge_valid(self, echo, now):
+        """Onboard: ``echo`` is one of our challenges of the last ``challenge_ttl`` s, never paired on."""
         if not echo:
             return False
         for v, t in self._challenges:
@@ -91,26 +135,55 @@ class PeerSessions:
                 return True
         return False
 
-    def needs_confirmation(self):
-        """True while we have no confirmed peer session or a newer one is waiting."""
-        return self.current is None or bool(self._pending)
+    def respond(self, instance, c_onboard, now):
+        """Edge: (c_E, c_O) of the response to a request of ``instance`` carrying ``c_onboard``: the
+        pending ones while younger than ``challenge_ttl`` / 2 (the drone accepts its c_O for
+        ``challenge_ttl``), else new ones."""
+        p = self._pending.get(instance)
+        if p is not None and now - p[2] <= self.challenge_ttl / 2.0:
+            return p[0], p[1]
+        c = random_u64(self._rng)
+        self._pending.put(instance, (c, c_onboard, now))
+        return c, c_onboard
 
-    def confirm(self, s):
-        """Make ``s`` the current session; returns the retired previous one (or None).
+    def confirms(self, instance, echo, paired, now):
+        """Edge: a record of ``instance`` with (echo, paired) answers our response to it in time."""
+        p = self._pending.get(instance) if echo and paired else None
+        return p is not None and p[0] == echo and p[1] == paired and now - p[2] <= self.challenge_ttl
 
-        Other sessions still waiting are dropped: the one that answered is the live one."""
-        old = self.current
+    def expire(self, now):
+        """Forget responses older than ``challenge_ttl``."""
+        for i in [i for i, p in self._pending.items() if now - p[2] > self.challenge_ttl]:
+            del self._pending[i]
+
+    # ------------------------------------------------------------ pairing
+    def outgoing(self, now):
+        """(challenge, echo, paired) for our next control record to the peer."""
+        p = self.current
+        echo, paired = (p.theirs, p.ours) if p is not None else (0, 0)
+        return (self.issue_challenge(now) if self.role == "onboard" else 0), echo, paired
+
+    def in_pairing(self, instance, control):
+        """``control`` (a wire.Control of ``instance``) says it belongs to our current pairing."""
+        p = self.current
+        return (p is not None and instance == p.peer and control.paired == p.theirs
+                and control.echo == p.ours)
+
+    def pair(self, instance, ours, theirs, now):
+        """Make the pairing with ``instance`` on nonces (ours, theirs); returns (new, previous)."""
+        onboard = self.role == "onboard"
+        h_o, h_e = (self.instance, instance) if onboard else (instance, self.instance)
+        c_o, c_e = (ours, theirs) if onboard else (theirs, ours)
+        rx_dir, tx_dir = ("down", "up") if onboard else ("up", "down")
+        new = Pairing(instance, ours, theirs, self.keyring.traffic(h_o, h_e, c_o, c_e, rx_dir),
+                      self.keyring.traffic(h_o, h_e, c_o, c_e, tx_dir), self.window_size, now)
+        old, self.current = self.current, new
+        self._challenges.clear()
         self._pending.clear()
-        s.confirmed = True
-        self.current = s
-        if old is None or old.sid == s.sid:
-            return None
-        self._retired[old.sid] = None
-        while len(self._retired) > self.max_retired:
-            self._retired.popitem(last=False)
-        return old
+        if old is not None:
+            self._retired.put(old.rx_sid, None)   # the session, not the instance (module docstring)
+        return new, old
 
-    def expire(self, now, ttl):
-        """Forget unconfirmed sessions not heard from for ``ttl`` seconds."""
-        for sid in [sid for sid, s in self._pending.items() if now - s.last_seen > ttl]:
-            del self._pending[sid]
+    def unpair(self):
+        """Forget the pairing (our own instance changed)."""
+        self.current = None

@@ -16,10 +16,12 @@ def format_address(addr):
 
 
 def resolve(hostport):
-    """(host, port) -> ((address, port), address family) of the first datagram address."""
+    """(host, port) -> (socket address, address family) of the first datagram address. The socket
+    address is in the form ``recvfrom`` gives a datagram from it ((address, port), or the 4-tuple of
+    IPv6), so the two compare equal."""
     host, port = hostport
     info = socket.getaddrinfo(host, port, 0, socket.SOCK_DGRAM)[0]
-    return info[4][:2], info[0]
+    return tuple(info[4]), info[0]
 
 
 def open_socket(listen, family, buffer_bytes):

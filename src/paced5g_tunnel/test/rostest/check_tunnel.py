@@ -194,8 +194,10 @@ class TunnelTwoGraphs(unittest.TestCase):
         self.assertLessEqual(abs(arrived - counted), 0.1 * counted + 5)
         self.assertAlmostEqual(nb.rate, RATE, delta=0.1 * RATE)
         # link-level drops: at most the few datagrams that arrived before the handshake finished
+        # (wire format v2: data of a traffic session the edge has not paired yet, handshake records
+        # that crossed)
         drops = dict(zip(stats.drop_reasons, stats.drop_counts))
-        self.assertLessEqual(set(drops), {"unconfirmed_session"}, drops)
+        self.assertLessEqual(set(drops), {"unknown_session", "unpaired_control"}, drops)
         self.assertLess(sum(drops.values()), 20, drops)
         self.assertTrue(stats.peer.startswith("127.0.0.1:"))
 

@@ -65,6 +65,9 @@ def with_(role, **over):
                             "direct_publish": "maybe"}]), "direct_publish"),
     (with_("onboard", loopback_topic="uav/odometry"), "loopback_topic"),
     (with_("onboard", command_topic="cmd_old"), "command_topic"),
+    (with_("edge", link="drone a"), "link"),
+    (with_("edge", link="x" * 65), "link"),
+    (with_("edge", link="dr\u00f6hne"), "link"),
 ])
 def test_invalid_settings_are_refused_with_a_reason(d, words):
     with pytest.raises(ValueError) as e:

@@ -27,13 +27,47 @@ def test_hkdf_matches_cryptography_for_random_inputs():
         assert crypto.hkdf_sha256(ikm, salt, info) == ref
 
 
-def test_keys_differ_by_session_direction_and_psk():
+def test_traffic_keys_depend_on_both_instances_both_challenges_direction_and_psk():
+    """A recording of one pairing is useless to any other: change any input, get another key and id."""
     psk = os.urandom(32)
-    keys = {crypto.session_key(psk, s, d) for s in (1, 2) for d in crypto.DIRECTIONS}
-    keys.add(crypto.session_key(os.urandom(32), 1, "up"))
-    assert len(keys) == 5
+    base = (1, 2, 3, 4)
+    variants = [base, (9, 2, 3, 4), (1, 9, 3, 4), (1, 2, 9, 4), (1, 2, 3, 9)]
+    out = {crypto.traffic_key(psk, *v, d) for v in variants for d in crypto.DIRECTIONS}
+    out.add(crypto.traffic_key(os.urandom(32), *base, "up"))
+    assert len(out) == 11 and len({sid for sid, _ in out}) == 11
+    assert crypto.traffic_key(psk, *base, "up") == crypto.traffic_key(psk, *base, "up")   # both ends agree
+    assert len({crypto.control_key(psk, d) for d in crypto.DIRECTIONS}) == 2
     with pytest.raises(ValueError):
-        crypto.session_key(psk, 1, "sideways")
+        crypto.traffic_key(psk, *base, "sideways")
+    with pytest.raises(ValueError):
+        crypto.control_key(psk, "sideways")
+
+
+def test_a_link_name_separates_every_key_and_the_default_is_the_unnamed_schedule():
+    """Review H2: pairs sharing one pre-shared key but not a link name cannot open each other's
+    records. The default (no name) keeps the info strings of the unnamed schedule."""
+    psk, base = os.urandom(32), (1, 2, 3, 4)
+    for d in crypto.DIRECTIONS:
+        keys = {crypto.control_key(psk, d, link) for link in ("", "drone-a", "drone-b")}
+        sids = {crypto.traffic_key(psk, *base, d, link) for link in ("", "drone-a", "drone-b")}
+        assert len(keys) == 3 and len(sids) == 3
+        assert crypto.control_key(psk, d) == crypto.hkdf_sha256(psk, b"", b"paced5g-tunnel v2 control " + d.encode())
+        named = crypto.hkdf_sha256(psk, b"", b"paced5g-tunnel v2 control " + d.encode() + b"\x00drone-a")
+        assert crypto.control_key(psk, d, "drone-a") == named
+    a, b = crypto.Keyring(psk, "drone-a").control("up"), crypto.Keyring(psk, "drone-b").control("up")
+    hdr = b"H" * 34
+    with pytest.raises(crypto.AuthError):
+        b.open(1, hdr, a.seal(1, hdr, b"ping"))
+
+
+def test_control_nonce_includes_the_instance_id():
+    """Two instances' control records with the same seq never share a nonce under the control key."""
+    c = crypto.ControlCipher(os.urandom(32))
+    h1, h2 = b"H" * 10 + b"\x01" * 8 + b"T" * 16, b"H" * 10 + b"\x02" * 8 + b"T" * 16
+    a, b = c.seal(1, h1, b"same"), c.seal(1, h2, b"same")
+    assert a != b and c.open(1, h1, a) == b"same"
+    with pytest.raises(crypto.AuthError):
+        c.open(1, h2, a)
 
 
 def test_seal_open_and_any_change_is_rejected():
@@ -50,8 +84,8 @@ def test_seal_open_and_any_change_is_rejected():
 
 def test_reflected_datagram_fails_under_the_other_direction():
     psk = os.urandom(32)
-    up = crypto.Keyring(psk).cipher(9, "up")
-    down = crypto.Keyring(psk).cipher(9, "down")
+    _, up = crypto.Keyring(psk).traffic(1, 2, 3, 4, "up")
+    _, down = crypto.Keyring(psk).traffic(1, 2, 3, 4, "down")
     ct = up.seal(1, b"hdr", b"x")
     with pytest.raises(crypto.AuthError):
         down.open(1, b"hdr", ct)
@@ -60,6 +94,7 @@ def test_reflected_datagram_fails_under_the_other_direction():
 def test_keyring_insecure_and_bad_key_length():
     ring = crypto.Keyring(None)
     assert not ring.secure and ring.overhead == 0
-    assert ring.cipher(1, "up").seal(1, b"h", b"plain") == b"plain"
+    assert ring.traffic(1, 2, 3, 4, "up")[1].seal(1, b"h", b"plain") == b"plain"
+    assert ring.control("up").seal(1, b"h", b"plain") == b"plain"
     with pytest.raises(ValueError):
         crypto.Keyring(b"short")

@@ -223,7 +223,12 @@ def test_peer_restart_gets_a_new_session_and_the_old_ones_datagrams_are_refused(
     assert p.got_edge.wait_for(2)
     for d in old:
         p.relay.inject_up(d)
-    assert wait_until(lambda: drops(p.edge, "old_session") == len(old))
+    # its data: a retired session, before any cryptography; its control records (the instance is
+    # never retired, review H2): each one seen already, refused by the instance's window
+    n_control = sum(1 for d in old if wire.unpack_header(d).flags & wire.FLAG_CONTROL)
+    assert 0 < n_control < len(old)
+    assert wait_until(lambda: drops(p.edge, "old_session") == len(old) - n_control
+                      and drops(p.edge, "replay") == n_control)
     assert p.got_edge.payloads() == [b"before restart", b"after restart"]
 
 
@@ -240,7 +245,7 @@ def test_recorded_traffic_replayed_to_a_restarted_edge_delivers_nothing(make_pai
     try:
         for d in recording:
             attacker.sendto(d, fresh.address)
-        assert wait_until(lambda: drops(fresh, "unconfirmed_session") >= 5)
+        assert wait_until(lambda: drops(fresh, "unknown_session") >= 5)   # no key of that pairing here: no cryptography
         assert fresh_got.items == [] and fresh.sessions.current is None and fresh.peer_addr is None
         # it challenged the sender; the recording cannot answer, so nothing changes
         attacker.settimeout(1.0)

@@ -107,8 +107,8 @@ def test_keyed_garbage_cannot_crash_or_exhaust_the_endpoint(captured):
     peer): bad control records, inconsistent fragments, junk payloads."""
     p, _ = captured
     ep = p.edge
-    sid = p.onboard._tx_session
-    cipher = Keyring(p.onboard.keyring._psk).cipher(sid, "up")
+    sid, cipher = p.onboard._tx_session, p.onboard._tx_cipher          # the live traffic session
+    inst, ctl = p.onboard.instance, Keyring(p.onboard.keyring._psk).control("up")   # and instance
     rng = random.Random(5)
     seq = 1 << 40                                   # ahead of the real sender, inside no window
     for _ in range(20000):
@@ -119,6 +119,11 @@ def test_keyed_garbage_cannot_crash_or_exhaust_the_endpoint(captured):
         idx = 0 if control else rng.randrange(count)
         body = bytes(rng.getrandbits(8) for _ in range(rng.choice([0, 1, wire.CONTROL_LEN, 100, 1182])))
         flags = wire.FLAG_UP | (wire.FLAG_CONTROL if control else 0)
+        if control:
+            cseq = (1 << 31) + (seq & 0xFFFFFF)            # ahead of the real sender too
+            hdr = wire.pack_header(flags, topic, idx, count, inst, cseq, rng.getrandbits(63))
+            feed(ep, hdr + ctl.seal(cseq, hdr, body))
+            continue
         hdr = wire.pack_header(flags, topic, idx, count, sid, seq, rng.getrandbits(63))
         feed(ep, hdr + cipher.seal(seq, hdr, body))
         assert ep.reasm.bytes_held <= ep.cfg.reassembly_max_bytes
