@@ -20,9 +20,11 @@ Refused at load, with the reason and the fix in the message (README "Key files")
 """
 import argparse
 import binascii
+import errno
 import os
 import stat
 import sys
+import tempfile
 
 from paced5g_tunnel.crypto import KEY_LEN
 
@@ -116,39 +118,51 @@ def read_key_file(path):
     return parse_key(text, "key file %s" % path)
 
 
-def _write_fd(path, force):
-    """An fd open for writing ``path``, created 0600, never through a symbolic link."""
-    nofollow = getattr(os, "O_NOFOLLOW", 0)
-    if not force:
-        return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | nofollow, 0o600)
+def _check_target(path, force):
+    """Refuse what a key must never replace: anything but one regular file, and an existing file
+    unless ``force`` (FileExistsError)."""
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | nofollow, 0o600)
-    except OSError as e:
-        if os.path.islink(path):
-            raise KeyfileError("%s is a symbolic link: refusing to write a key through it" % path) from None
-        raise KeyfileError("cannot write key file %s: %s" % (path, e.strerror)) from None
-    st = os.fstat(fd)
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not force:
+        raise FileExistsError(errno.EEXIST, "exists; use --force to replace it", path)
+    if stat.S_ISLNK(st.st_mode):
+        raise KeyfileError("%s is a symbolic link: refusing to write a key through it" % path)
     if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
-        os.close(fd)
         raise KeyfileError("%s is %s: refusing to write a key into it" % (
             path, "not a regular file" if not stat.S_ISREG(st.st_mode) else "a file with other hard links"))
-    return fd
 
 
 def write_key_file(path, key=None, force=False):
     """Write a (new) key to ``path``, mode 0600 whatever the file had or the umask; returns the key.
 
-    ``force`` replaces an existing file in place: opened with O_NOFOLLOW (a symbolic link is
-    refused, not followed), set to 0600 with fchmod before the key is written, then truncated.
+    The key goes into a new file (mkstemp: O_EXCL, 0600) in the same directory, is fsynced, and
+    only then takes the name: linked to it (never clobbering a file that appeared meanwhile), or
+    with ``force`` renamed over the old one. So a process that opened the old file keeps reading
+    the old key, never the new one, and a symbolic link, a FIFO or a hard-linked file at ``path``
+    is refused before anything is opened (nothing is written through it, nothing can hang).
     """
     key = generate_key() if key is None else check_key(key, "the key to write")
-    fd = _write_fd(path, force)
-    with os.fdopen(fd, "w") as f:
-        os.fchmod(fd, 0o600)
-        os.ftruncate(fd, 0)
-        f.write(format_key(key))
-        f.flush()
-        os.fsync(fd)
+    _check_target(path, force)
+    directory = os.path.dirname(os.path.abspath(path))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".paced5g-key-")
+    except OSError as e:
+        raise KeyfileError("cannot write key file %s: %s" % (path, e.strerror)) from None
+    try:
+        with os.fdopen(fd, "w") as f:
+            os.fchmod(fd, 0o600)
+            f.write(format_key(key))
+            f.flush()
+            os.fsync(fd)
+        if force:
+            os.replace(tmp, path)
+        else:
+            os.link(tmp, path)          # FileExistsError if a file took the name meanwhile
+    finally:
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
     return key
 
 

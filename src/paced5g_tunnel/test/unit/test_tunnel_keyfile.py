@@ -145,3 +145,25 @@ def test_weak_keys_are_refused_at_load_and_at_generation(tmp_path, weak, monkeyp
 
 def test_random_keys_pass_the_weakness_check():
     assert all(keyfile.weakness(os.urandom(32)) is None for _ in range(20000))
+
+
+def test_force_gives_the_key_a_new_file_an_open_reader_keeps_the_old_key(tmp_path):
+    p = str(tmp_path / "k.key")
+    old = keyfile.write_key_file(p)
+    with open(p) as reader:                       # opened before the rewrite (e.g. while it was 0644)
+        new = keyfile.write_key_file(p, force=True)
+        assert new != old
+        assert keyfile.parse_key(reader.read(), "old fd") == old
+    assert keyfile.read_key_file(p) == new
+    assert stat.S_IMODE(os.stat(p).st_mode) == 0o600
+    assert [f for f in os.listdir(str(tmp_path)) if f != "k.key"] == []   # no temporary file left
+
+
+def test_a_fifo_is_refused_at_once_not_opened(tmp_path):
+    p = str(tmp_path / "fifo")
+    os.mkfifo(p)
+    with pytest.raises(FileExistsError):
+        keyfile.write_key_file(p)
+    with pytest.raises(keyfile.KeyfileError, match="not a regular file"):
+        keyfile.write_key_file(p, force=True)
+    assert stat.S_ISFIFO(os.lstat(p).st_mode)
