@@ -30,27 +30,14 @@ from paced5g_control.model import NU, NX, dynamics
 
 
 def _check_state(x_meas, tau):
-    x = np.array(x_meas, dtype=float).reshape(-1)
-    if x.shape != (NX,):
-        raise ValueError("state must have %d entries, got %d" % (NX, x.size))
-    tau = float(tau)
-    if not (np.isfinite(tau) and tau >= 0.0):
-        raise ValueError("tau must be finite and >= 0, got %r" % (tau,))
-    if not np.all(np.isfinite(x)):
-        raise ValueError("state is not finite: %r" % (x,))
-    return x, tau
+    """(x ndarray(NX), tau float) of a measured state and a horizon, or ValueError."""
+    vals, tau = _check_state_floats(x_meas, tau)
+    return np.array(vals), tau
 
 
 def _check_inputs(inputs, params, d=None):
     """Inputs as a list of (u ndarray(3), duration float); hover when empty."""
-    out = []
-    for u, span in inputs:
-        u = np.array(u, dtype=float).reshape(-1)
-        span = float(span)
-        if u.shape != (NU,) or not np.all(np.isfinite(u)) or not (np.isfinite(span) and span >= 0.0):
-            raise ValueError("bad input (u=%r, duration=%r)" % (u, span))
-        out.append((u, span))
-    return out or [(params.hover_input(d), 0.0)]
+    return [(np.array(u), span) for u, span in _check_inputs_floats(inputs, params, d)]
 
 
 def _check_d(d):
@@ -157,7 +144,8 @@ class RolloutPredictor:
 
 
 def _check_state_floats(x_meas, tau):
-    """:func:`_check_state` as a tuple of floats (the rollout's own arithmetic)."""
+    """(x as a tuple of NX floats, tau) of a measured state and a horizon, or ValueError: the
+    rollout computes on floats; :func:`_check_state` hands the same checks out as an array."""
     x = np.asarray(x_meas, dtype=float).reshape(-1)
     if x.shape != (NX,):
         raise ValueError("state must have %d entries, got %d" % (NX, x.size))
@@ -171,7 +159,7 @@ def _check_state_floats(x_meas, tau):
 
 
 def _check_inputs_floats(inputs, params, d=None):
-    """:func:`_check_inputs` with each u a tuple of 3 floats."""
+    """Inputs as a list of (u tuple of 3 floats, duration float), hover when empty, or ValueError."""
     out = []
     for u, span in inputs:
         u = np.asarray(u, dtype=float).reshape(-1)

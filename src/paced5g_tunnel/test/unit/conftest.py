@@ -1,5 +1,6 @@
 """Fixtures for the tunnel tests (helpers in tunnel_testlib.py)."""
 import pytest
+from tunnel_syncworld import SyncWorld
 from tunnel_testlib import Collector, Pair, Relay, make_config, wait_until
 
 from paced5g_tunnel import keyfile
@@ -36,3 +37,18 @@ def make_pair(key):
     yield make
     for p in made:
         p.close()
+
+
+@pytest.fixture
+def worlds(key):
+    """worlds(**kw) -> tunnel_syncworld.SyncWorld (both endpoints on one simulated clock), closed after the test."""
+    made = []
+
+    def make(**kw):
+        w = SyncWorld(key, **kw)
+        made.append(w)
+        return w
+
+    yield make
+    for w in made:
+        w.close()

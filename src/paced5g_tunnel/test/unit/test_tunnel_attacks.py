@@ -10,26 +10,11 @@ clock (tunnel_syncworld): each failed on the code before #13 and passes after.
 """
 import struct
 
-import pytest
-from tunnel_syncworld import EDGE_CLOCK_OFFSET, SyncWorld, attacker_socket, is_data, received
+from tunnel_syncworld import EDGE_CLOCK_OFFSET, attacker_socket, is_data, received
 
 from paced5g_tunnel.onboard import EDGE, FAILSAFE, CommandArbiter
 
 CMD, ODOM, CMD_OLD = 1, 2, 4
-
-
-@pytest.fixture
-def worlds(key):
-    made = []
-
-    def make(**kw):
-        w = SyncWorld(key, **kw)
-        made.append(w)
-        return w
-
-    yield make
-    for w in made:
-        w.close()
 
 
 def test_restarted_drone_delivers_no_recorded_command(worlds, key):

@@ -14,7 +14,7 @@ import os
 import struct
 
 import pytest
-from tunnel_syncworld import EDGE_CLOCK_OFFSET, SyncWorld, attacker_socket, is_data, received
+from tunnel_syncworld import EDGE_CLOCK_OFFSET, attacker_socket, is_data, received
 
 from paced5g_tunnel import wire
 from paced5g_tunnel.endpoint import _DEFER_MAX, _URGENT_CONTROL, _URGENT_FAILS
@@ -22,20 +22,6 @@ from paced5g_tunnel.onboard import FAILSAFE, CommandArbiter
 
 CMD, ODOM = 1, 2
 _CMD = struct.Struct(">Qdd")    # seq, stamp (edge wall clock), true send time (the simulation's)
-
-
-@pytest.fixture
-def worlds(key):
-    made = []
-
-    def make(**kw):
-        w = SyncWorld(key, **kw)
-        made.append(w)
-        return w
-
-    yield make
-    for w in made:
-        w.close()
 
 
 class Flight:
