@@ -79,6 +79,7 @@ def ros(tmp_path):
     port = _free_port()
     env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:%d" % port, ROS_IP="127.0.0.1",
                ROS_HOME=str(tmp_path / "ros"), PYTHONUNBUFFERED="1")
+    env.pop("ROS_HOSTNAME", None)   # rosgraph prefers it to ROS_IP: a user's unresolvable name must not count
     procs = []
 
     def start(name, argv):
