@@ -22,3 +22,24 @@ def euler_zyx_to_quaternion(roll, pitch, yaw=0.0):
     cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
     return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+def rotate_to_world(x, y, z, w, v):
+    """``R v``: a vector given in the body frame of attitude (x, y, z, w), in the world frame.
+
+    nav_msgs/Odometry states its twist in ``child_frame_id`` (the body); the paper's estimator
+    wants world-frame velocity. This and :func:`rotate_to_body` are the one conversion.
+    """
+    vx, vy, vz = v
+    # v' = v + 2 w (q x v) + 2 q x (q x v), q = (x, y, z): the unit quaternion's rotation
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
+
+
+def rotate_to_body(x, y, z, w, v):
+    """``R^T v``: a world-frame vector in the body frame of attitude (x, y, z, w)."""
+    return rotate_to_world(-x, -y, -z, w, v)
