@@ -4,13 +4,13 @@
        or by a shared section (uav_model, nmpc: Ts, N) and loaded at the launch root; which
        sections each node reads is paced5g_control.config_files.NODE_SECTIONS. The args below
        override single values when not empty. -->
-  <arg name="predictor" default=""/>     <!-- rollout | paper | none (state_estimator/predictor) -->
-  <arg name="compensation" default=""/>  <!-- true | false: false is the paper's "without estimator" -->
-  <arg name="disturbance" default=""/>   <!-- true | false: false is the paper's model (no observer, d = 0) -->
-  <arg name="solver" default=""/>        <!-- rti_hpipm | ipopt | panoc (optimizer/solver) -->
-  <arg name="shape" default=""/>         <!-- trajectory_generator/shape -->
-  <arg name="hold" default=""/>          <!-- trajectory_generator/hold [s] -->
-  <arg name="cache_dir" default=""/>     <!-- optimizer/cache_dir -->
+  <arg name="predictor" default="" doc="rollout | paper | none (state_estimator/predictor)"/>
+  <arg name="compensation" default="" doc="true | false: false is the paper's 'without estimator'"/>
+  <arg name="disturbance" default="" doc="true | false: false is the paper's model (no observer, d = 0)"/>
+  <arg name="solver" default="" doc="rti_hpipm | ipopt | panoc (optimizer/solver)"/>
+  <arg name="shape" default="" doc="reference shape (trajectory_generator/shape); empty: config/trajectory.yaml's"/>
+  <arg name="hold" default="" doc="[s] take-off hold before the reference starts (trajectory_generator/hold); empty: the config's"/>
+  <arg name="cache_dir" default="" doc="compiled-solver cache directory (optimizer/cache_dir); empty: the config's"/>
 
   <rosparam command="load" file="$(find paced5g_control)/config/model.yaml"/>
   <rosparam command="load" file="$(find paced5g_control)/config/nmpc.yaml"/>
@@ -33,7 +33,7 @@
        master restart, paced5g_msgs.master_watch), respawn_delay seconds later: long enough that
        a node failing at start (a bad parameter, a master still coming up) does not spin a core
        of the shared machine, short next to the ~1-2 s a node takes to start anyway. -->
-  <arg name="respawn_delay" default="0.5"/>  <!-- [s] -->
+  <arg name="respawn_delay" default="0.5" doc="[s] before a dead edge node is started again"/>
   <node pkg="paced5g_control" type="trajectory_generator" name="trajectory_generator" output="log"
         respawn="true" respawn_delay="$(arg respawn_delay)"/>
   <node pkg="paced5g_control" type="state_estimator" name="state_estimator" output="log"

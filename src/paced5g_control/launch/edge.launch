@@ -4,16 +4,16 @@
        on the same port: every node notices, restores the parameters and is respawned, see
        paced5g_control/README.md, "Recovery").
        roslaunch paced5g_control edge.launch key_file:=/path/tunnel.key [compensation:=false] -->
-  <arg name="predictor" default=""/>     <!-- rollout | paper | none -->
-  <arg name="compensation" default=""/>  <!-- false: the paper's "without estimator" -->
-  <arg name="disturbance" default=""/>   <!-- false: no disturbance observer (d = 0, the paper's model) -->
-  <arg name="solver" default=""/>        <!-- rti_hpipm | ipopt | panoc -->
-  <arg name="shape" default=""/>         <!-- reference shape -->
-  <arg name="hold" default=""/>          <!-- take-off hold [s] -->
-  <arg name="cache_dir" default=""/>     <!-- compiled-solver cache -->
-  <arg name="key_file" default=""/>      <!-- tunnel pre-shared key; empty: tunnel config/env -->
-  <arg name="tunnel_listen" default=""/> <!-- host:port the edge tunnel binds; empty: config/edge.yaml -->
-  <arg name="respawn_delay" default="0.5"/> <!-- [s] before a dead edge node is started again -->
+  <arg name="predictor" default="" doc="rollout | paper | none"/>
+  <arg name="compensation" default="" doc="false: the paper's 'without estimator'"/>
+  <arg name="disturbance" default="" doc="false: no disturbance observer (d = 0, the paper's model)"/>
+  <arg name="solver" default="" doc="rti_hpipm | ipopt | panoc"/>
+  <arg name="shape" default="" doc="reference shape"/>
+  <arg name="hold" default="" doc="take-off hold [s]"/>
+  <arg name="cache_dir" default="" doc="compiled-solver cache"/>
+  <arg name="key_file" default="" doc="tunnel pre-shared key; empty: tunnel config/env"/>
+  <arg name="tunnel_listen" default="" doc="host:port the edge tunnel binds; empty: config/edge.yaml"/>
+  <arg name="respawn_delay" default="0.5" doc="[s] before a dead edge node is started again"/>
 
   <include file="$(find paced5g_control)/launch/control.launch" pass_all_args="true"/>
   <include file="$(find paced5g_tunnel)/launch/tunnel.launch">

@@ -3,16 +3,16 @@
        simulated Crazyflie with its motion capture and thrown ball (driver:=sim) or the real
        crazyflie_ros driver (driver:=crazyflie; sources in catkin_ws.repos).
        roslaunch paced5g_sim onboard.launch key_file:=/path/tunnel.key edge_host:=EDGE edge_port:=47000 -->
-  <arg name="driver" default="sim"/>             <!-- sim | crazyflie -->
-  <arg name="scenario" default="scenario1"/>     <!-- config/scenarios/<scenario>.yaml (sim only) -->
-  <arg name="mismatch" default=""/>              <!-- nominal | realistic | stress (sim only; "": crazyflie.yaml's) -->
-  <arg name="key_file" default=""/>
-  <arg name="edge_host" default="127.0.0.1"/>    <!-- the edge's (or the link emulator's) address -->
-  <arg name="edge_port" default="47100"/>
-  <arg name="uri" default="radio://0/80/2M"/>    <!-- Crazyflie radio URI (driver:=crazyflie) -->
+  <arg name="driver" default="sim" doc="sim | crazyflie"/>
+  <arg name="scenario" default="scenario1" doc="scenario name: config/scenarios/NAME.yaml (sim only)"/>
+  <arg name="mismatch" default="" doc="nominal | realistic | stress (sim only; empty: crazyflie.yaml's)"/>
+  <arg name="key_file" default="" doc="pre-shared tunnel key file (0600); empty: the tunnel config / env"/>
+  <arg name="edge_host" default="127.0.0.1" doc="the edge's (or the link emulator's) address"/>
+  <arg name="edge_port" default="47100" doc="UDP port of the edge (or of the link emulator)"/>
+  <arg name="uri" default="radio://0/80/2M" doc="Crazyflie radio URI (driver:=crazyflie)"/>
   <!-- tests only: the drone PC's clock minus true time [s]; the simulator stamps its odometry with
        it and the onboard tunnel its loop-back stamps (udp_tunnel/clock_offset, set only when not 0) -->
-  <arg name="clock_offset" default="0.0"/>
+  <arg name="clock_offset" default="0.0" doc="tests only: [s] the drone PC's clock minus true time"/>
 
   <include file="$(find paced5g_tunnel)/launch/tunnel.launch">
     <arg name="role" value="onboard"/>

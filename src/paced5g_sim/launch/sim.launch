@@ -1,10 +1,10 @@
 <launch>
   <!-- The onboard side's stand-in for the drone and the motion capture (onboard master). -->
   <arg name="scenario" default="scenario1" doc="name of a file in config/scenarios, without .yaml"/>
-  <arg name="scenario_file" default="$(find paced5g_sim)/config/scenarios/$(arg scenario).yaml"/>
-  <arg name="real_time_factor" default="1.0"/>
-  <arg name="publish_clock" default="false"/>
-  <arg name="stats_file" default=""/>
+  <arg name="scenario_file" default="$(find paced5g_sim)/config/scenarios/$(arg scenario).yaml" doc="path of the scenario YAML (default from scenario)"/>
+  <arg name="real_time_factor" default="1.0" doc="simulated seconds per wall second (1.0: real time)"/>
+  <arg name="publish_clock" default="false" doc="true: publish /clock (use_sim_time runs)"/>
+  <arg name="stats_file" default="" doc="path to write the simulator's counters at exit; empty: none"/>
   <arg name="mismatch" default="" doc="model-mismatch preset: nominal | realistic | stress (empty: config/crazyflie.yaml's)"/>
   <arg name="clock_offset" default="0.0" doc="[s] added to the odometry stamps (tests: a drone PC clock that is off)"/>
   <!-- config files are keyed by node name, so they load at the launch root -->
