@@ -14,5 +14,6 @@
   <exec_depend>message_runtime</exec_depend>
   <!-- master_watch.start() (called by the nodes; its logic is ROS-free) -->
   <exec_depend>rospy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 </package>

@@ -53,7 +53,7 @@ class Feeder:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from paced5g_control.config_files import shipped
-        from paced5g_control.ros_diagnostics import status_values
+        from paced5g_msgs.ros_diagnostics import status_values
         from paced5g_control.trajectory import make_shape
         from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, PredictedState, ReferenceHorizon
 

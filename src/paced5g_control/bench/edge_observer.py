@@ -15,7 +15,7 @@ import time
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray
 
-from paced5g_control import ros_diagnostics
+from paced5g_msgs import ros_diagnostics
 
 
 def main(argv=None):

@@ -3,6 +3,7 @@
 def test_rotate_to_world_matches_the_zyx_matrix_and_inverts():
     import math
     import random
+
     from paced5g_msgs.rotations import euler_zyx_to_quaternion, rotate_to_body, rotate_to_world
     rng = random.Random(3)
     for _ in range(200):

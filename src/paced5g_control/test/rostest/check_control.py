@@ -19,8 +19,8 @@ import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 
 from paced5g_control.params import NmpcConfig
-from paced5g_control.ros_diagnostics import TOPIC as DIAGNOSTICS
-from paced5g_control.ros_diagnostics import status_values
+from paced5g_msgs.ros_diagnostics import TOPIC as DIAGNOSTICS
+from paced5g_msgs.ros_diagnostics import status_values
 from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon, SimGroundTruth
 
 RUN = 14.0          # seconds of flight after the first command

@@ -20,8 +20,8 @@ from nav_msgs.msg import Odometry
 
 from paced5g_control.params import TrajectoryConfig
 from paced5g_control.reference_clock import RejoinProfile
-from paced5g_control.ros_diagnostics import TOPIC as DIAGNOSTICS
-from paced5g_control.ros_diagnostics import status_values
+from paced5g_msgs.ros_diagnostics import TOPIC as DIAGNOSTICS
+from paced5g_msgs.ros_diagnostics import status_values
 from paced5g_control.trajectory import make_shape
 from paced5g_msgs.msg import ControlStamped, ReferenceHorizon
 

@@ -69,3 +69,33 @@ class Stats:
             "endpoint": self.endpoint, "peer": peer, "peer_last_seen": peer_last_seen,
             "topics": topics, "drop_reasons": reasons, "drop_counts": [self.drops[r] for r in reasons],
         }
+
+
+def health(snapshot, peer_timeout, insecure=False, arbiter=""):
+    """(ok, message, values) of a snapshot, for the node's diagnostic_msgs status.
+
+    Not OK while no authenticated peer has been heard for ``peer_timeout`` [s] (a link down, a
+    wrong key), in insecure mode, or onboard while the arbiter is not flying edge commands (the
+    failsafe has the drone). ``values`` flattens the counters: ``drops.<reason>`` for the
+    link-level drops, ``<topic>.<field>`` and ``<topic>.drops.<reason>`` per topic.
+    """
+    values = {"peer": snapshot["peer"] or "-", "peer_last_seen": round(snapshot["peer_last_seen"], 3)}
+    for r, c in zip(snapshot["drop_reasons"], snapshot["drop_counts"]):
+        values["drops." + r] = c
+    for t in snapshot["topics"]:
+        for k in ("messages", "rate"):
+            values["%s.%s" % (t["topic"], k)] = round(t[k], 2) if k == "rate" else t[k]
+        for r, c in zip(t["drop_reasons"], t["drop_counts"]):
+            values["%s.drops.%s" % (t["topic"], r)] = c
+    if arbiter:
+        values["arbiter"] = arbiter
+    seen = snapshot["peer_last_seen"]
+    problems = []
+    if seen < 0 or seen > peer_timeout:
+        problems.append("no authenticated peer for %s" % ("ever" if seen < 0 else "%.1f s" % seen))
+    if insecure:
+        problems.append("INSECURE mode")
+    if arbiter and arbiter not in ("edge", "unlock", "idle"):
+        problems.append("arbiter " + arbiter)
+    message = "; ".join(problems) or "peer %s, %.2f s ago" % (values["peer"], seen)
+    return not problems, message, values

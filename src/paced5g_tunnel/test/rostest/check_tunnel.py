@@ -23,10 +23,12 @@ import unittest
 import rosgraph
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 
 from paced5g_msgs import crazyflie_cmd
 from paced5g_msgs.msg import ControlStamped, TunnelStats
+from paced5g_msgs.ros_diagnostics import status_values
 from paced5g_tunnel import keyfile
 
 PKG = "paced5g_tunnel"
@@ -117,10 +119,12 @@ class TunnelTwoGraphs(unittest.TestCase):
         cls.obstacle = Recorder()
         cls.cmd_old = Recorder()
         cls.stats = Recorder()
+        cls.diagnostics = Recorder()
         rospy.Subscriber("uav/odometry", Odometry, cls.odom, tcp_nodelay=True)
         rospy.Subscriber("obstacle/odometry", Odometry, cls.obstacle, tcp_nodelay=True)
         rospy.Subscriber("cmd_old", ControlStamped, cls.cmd_old, tcp_nodelay=True)
         rospy.Subscriber("tunnel/stats", TunnelStats, cls.stats)
+        rospy.Subscriber("diagnostics", DiagnosticArray, cls.diagnostics)
         cls.cmd_pub = rospy.Publisher("cmd_stamped", ControlStamped, queue_size=10)
         ok = wait_for(lambda: len(cls.odom.items) > 20 and any(m.peer for _, m in cls.stats.items), 60.0)
         assert ok, "no odometry through the tunnel within 60 s"
@@ -200,6 +204,15 @@ class TunnelTwoGraphs(unittest.TestCase):
         self.assertLessEqual(set(drops), {"unknown_session", "unpaired_control"}, drops)
         self.assertLess(sum(drops.values()), 20, drops)
         self.assertTrue(stats.peer.startswith("127.0.0.1:"))
+        # the same counters as a diagnostic_msgs status (diagnostic_aggregator's input), OK while paired
+        tunnel = [st for _, arr in self.diagnostics.since(t0) for st in arr.status if st.name == "udp_tunnel_edge"]
+        self.assertGreaterEqual(len(tunnel), 2)
+        last = tunnel[-1]
+        self.assertEqual(last.level, DiagnosticStatus.OK, last.message)
+        values = status_values(last)
+        self.assertGreater(values["uav/odometry.messages"], nb.messages - 2 * RATE)
+        self.assertAlmostEqual(values["uav/odometry.rate"], RATE, delta=0.1 * RATE)
+        self.assertLess(values["peer_last_seen"], 1.0)
 
     def test_2_commands_come_back_as_cmd_old_and_become_cmd_vel(self):
         t0 = time.time()

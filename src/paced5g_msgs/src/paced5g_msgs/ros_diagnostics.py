@@ -1,6 +1,6 @@
 """Cumulative counters as diagnostic_msgs/DiagnosticArray, the one shape every edge node uses.
 
-The state_estimator, mpc and optimizer nodes publish their counters at 1 Hz on ``diagnostics``
+The state_estimator, mpc, optimizer and udp_tunnel nodes publish their counters at 1 Hz on ``diagnostics``
 (the standard topic: rqt_runtime_monitor and diagnostic_aggregator read it, and it is recorded)
 instead of inside per-step messages. Needs the generated messages, no master.
 """
