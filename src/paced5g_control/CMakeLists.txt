@@ -12,10 +12,11 @@ catkin_install_python(
   nodes/optimizer
   nodes/state_estimator
   nodes/trajectory_generator
+  nodes/live_view
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
 )
 
-install(DIRECTORY config launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(DIRECTORY config launch rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
@@ -23,4 +24,5 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/rostest/estimator.test)
   add_rostest(test/rostest/estimator_off.test)
   add_rostest(test/rostest/control.test)
+  add_rostest(test/rostest/live_view.test)
 endif()

@@ -42,4 +42,21 @@
         respawn="true" respawn_delay="$(arg respawn_delay)"/>
   <node pkg="paced5g_control" type="mpc" name="mpc" output="log"
         respawn="true" respawn_delay="$(arg respawn_delay)"/>
+
+  <!-- The live view for rviz (off in the headless mission): paths, markers and world -> uav at a
+       low rate; rviz itself only with rviz:=true (a display is needed). -->
+  <arg name="live_view" default="false" doc="true: publish live_view/plan, live_view/reference, live_view/markers and the world -> uav transform"/>
+  <arg name="rviz" default="false" doc="true: also start rviz with rviz/paced5g.rviz (needs live_view:=true and a display)"/>
+  <group if="$(arg live_view)">
+    <rosparam command="load" file="$(find paced5g_control)/config/live_view.yaml"/>
+    <node pkg="paced5g_control" type="live_view" name="live_view" output="log"
+          respawn="true" respawn_delay="$(arg respawn_delay)"/>
+    <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find paced5g_control)/rviz/paced5g.rviz"/>
+  </group>
+
+  <!-- diagnostic_aggregator (ROS Noetic: ros-noetic-diagnostic-aggregator; Debian 12 ships none) -->
+  <arg name="aggregator" default="false" doc="true: start diagnostic_aggregator with config/aggregator/analyzers_edge.yaml"/>
+  <node if="$(arg aggregator)" pkg="diagnostic_aggregator" type="aggregator_node" name="diagnostic_aggregator">
+    <rosparam command="load" file="$(find paced5g_control)/config/aggregator/analyzers_edge.yaml"/>
+  </node>
 </launch>

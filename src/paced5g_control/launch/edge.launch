@@ -14,6 +14,9 @@
   <arg name="key_file" default="" doc="tunnel pre-shared key; empty: tunnel config/env"/>
   <arg name="tunnel_listen" default="" doc="host:port the edge tunnel binds; empty: config/edge.yaml"/>
   <arg name="respawn_delay" default="0.5" doc="[s] before a dead edge node is started again"/>
+  <arg name="live_view" default="false" doc="true: the live view for rviz (control.launch)"/>
+  <arg name="rviz" default="false" doc="true: also start rviz (needs live_view:=true and a display)"/>
+  <arg name="aggregator" default="false" doc="true: diagnostic_aggregator with the edge analyzers (control.launch)"/>
 
   <include file="$(find paced5g_control)/launch/control.launch" pass_all_args="true"/>
   <include file="$(find paced5g_tunnel)/launch/tunnel.launch">

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import yaml
 
+from paced5g_control.live_view import LiveViewParams
 from paced5g_control.params import (
     EstimatorConfig,
     ModelParams,
@@ -24,15 +25,17 @@ from paced5g_control.params import (
 PACKAGE = "paced5g_control"
 
 SETS = {"uav_model": ModelParams, "nmpc": NmpcConfig, "optimizer": OptimizerConfig, "mpc": MpcConfig,
-        "state_estimator": EstimatorConfig, "trajectory_generator": TrajectoryConfig}
+        "state_estimator": EstimatorConfig, "trajectory_generator": TrajectoryConfig, "live_view": LiveViewParams}
 FILES = {"uav_model": "model.yaml", "nmpc": "nmpc.yaml", "optimizer": "optimizer.yaml", "mpc": "mpc.yaml",
-         "state_estimator": "estimator.yaml", "trajectory_generator": "trajectory.yaml"}
+         "state_estimator": "estimator.yaml", "trajectory_generator": "trajectory.yaml",
+         "live_view": "live_view.yaml"}
 # The sections each node reads; its own is its private namespace "~", the others relative names.
 NODE_SECTIONS = {
     "trajectory_generator": ("trajectory_generator", "nmpc", "state_estimator"),  # its limits (odometry)
     "state_estimator": ("state_estimator", "nmpc", "uav_model"),   # nmpc: the input bounds (saturation)
     "optimizer": ("optimizer", "nmpc", "uav_model"),
     "mpc": ("mpc", "nmpc", "uav_model"),
+    "live_view": ("live_view", "nmpc"),   # nmpc: r_s and r_d, the sphere it draws
 }
 
 
@@ -51,6 +54,7 @@ class Shipped:
     mpc: MpcConfig
     state_estimator: EstimatorConfig
     trajectory_generator: TrajectoryConfig
+    live_view: LiveViewParams
 
 
 def config_dir():

@@ -176,7 +176,8 @@ def _launch_contents(path):
         if el.tag == "node" and el.get("pkg") == "paced5g_control" and el.get("type") in F.NODE_SECTIONS:
             nodes.add(el.get("type"))
         elif el.tag == "rosparam" and el.get("command", "load") == "load" and \
-                el.get("file", "").startswith("$(find paced5g_control)/config/"):
+                el.get("file", "").startswith("$(find paced5g_control)/config/") and \
+                "/" not in el.get("file")[len("$(find paced5g_control)/config/"):]:   # not config/aggregator/
             files.add(os.path.basename(el.get("file")))
         elif el.tag == "include" and el.get("file", "").startswith("$(find paced5g_control)/"):
             n, f = _launch_contents(_resolve(el.get("file")))
