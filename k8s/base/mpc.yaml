@@ -37,10 +37,6 @@ spec:
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
           args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/mpc.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "mpc"]
-          securityContext:
-            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
-            capabilities:
-              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/mpc"]
@@ -59,13 +55,12 @@ spec:
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
-          # CPU: requests ~2x the measured mean (~6 % of a core in flight), limit one CPU, never less:
-          # a quota below it throttles a burst of steps for the rest of a 100 ms CFS period
-          # (k8s/README.md, "Resources")
+          # Guaranteed QoS, one whole CPU: with the kubelet's static CPU manager an exclusive core
+          # (flight: ~5-6 % of a core, RSS peak ~50 MiB; k8s/README.md, "Resources")
           resources:
             requests:
-              cpu: 120m
-              memory: 192Mi
+              cpu: "1"
+              memory: 256Mi
             limits:
               cpu: "1"
-              memory: 512Mi
+              memory: 256Mi

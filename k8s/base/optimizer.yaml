@@ -1,6 +1,5 @@
-# Serves optimizer/solve with the solver precompiled into the image. CPU: requests ~2x the measured
-# mean (~9-10 % of a core in flight), limit one CPU (the solve runs in one thread: never throttled);
-# not Guaranteed, so N drones do not pin N mostly idle cores (k8s/README.md, "Resources").
+# Serves optimizer/solve with the solver precompiled into the image. Guaranteed QoS with one whole
+# CPU, like the mpc, the state estimator and the tunnel (k8s/README.md, "Resources").
 apiVersion: v1
 kind: Service
 metadata:
@@ -49,10 +48,11 @@ spec:
             readOnlyRootFilesystem: true
             capabilities:
               drop: ["ALL"]
+          # requests == limits: a pod is Guaranteed only if its init containers are too
           resources:
             requests:
-              cpu: 10m
-              memory: 32Mi
+              cpu: 200m
+              memory: 64Mi
             limits:
               cpu: 200m
               memory: 64Mi
@@ -67,10 +67,6 @@ spec:
           volumeMounts:
             - name: solver-cache
               mountPath: /var/cache/paced5g/solver-cache
-          securityContext:
-            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
-            capabilities:
-              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/optimizer"]
@@ -89,13 +85,15 @@ spec:
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
+          # Guaranteed QoS, one whole CPU: with the kubelet's static CPU manager an exclusive core
+          # (flight: ~8-9 % of a core, RSS peak ~90 MiB; k8s/README.md, "Resources")
           resources:
             requests:
-              cpu: 200m
-              memory: 1Gi
+              cpu: "1"
+              memory: 512Mi
             limits:
               cpu: "1"
-              memory: 1Gi
+              memory: 512Mi
       volumes:
         - name: solver-cache
           emptyDir:

@@ -37,10 +37,6 @@ spec:
           image: paced5g-edge
           command: ["/ros_entrypoint.sh"]
           args: ["/usr/local/bin/paced5g-pod", "--params", "/etc/paced5g/config/model.yaml", "--params", "/etc/paced5g/config/nmpc.yaml", "--params", "/etc/paced5g/config/estimator.yaml", "--params", "/etc/paced5g/config/realtime.yaml", "paced5g_control", "state_estimator"]
-          securityContext:
-            # SCHED_FIFO for the 30 Hz path's threads (paced5g_msgs.realtime; k8s/README.md, "Real-time settings")
-            capabilities:
-              add: ["SYS_NICE"]
           startupProbe:
             exec:
               command: ["/usr/local/bin/paced5g-probe", "node", "/state_estimator"]
@@ -49,7 +45,7 @@ spec:
             failureThreshold: 60
           readinessProbe:
             exec:
-              command: ["/usr/local/bin/paced5g-probe", "node", "/state_estimator", "--publishes", "/uav/predicted_state", "--publishes", "/obstacle/predicted_state", "--publishes", "/delay"]
+              command: ["/usr/local/bin/paced5g-probe", "node", "/state_estimator", "--publishes", "/uav/predicted_state", "--publishes", "/obstacles/predicted_state", "--publishes", "/delay"]
             periodSeconds: 5
             timeoutSeconds: 3
             failureThreshold: 2
@@ -59,10 +55,12 @@ spec:
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
+          # Guaranteed QoS, one whole CPU: with the kubelet's static CPU manager an exclusive core
+          # (flight: ~9 % of a core, RSS peak ~50 MiB; k8s/README.md, "Resources")
           resources:
             requests:
-              cpu: 200m
-              memory: 128Mi
+              cpu: "1"
+              memory: 256Mi
             limits:
               cpu: "1"
-              memory: 512Mi
+              memory: 256Mi

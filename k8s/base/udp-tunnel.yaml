@@ -83,10 +83,12 @@ spec:
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
+          # Guaranteed QoS, one whole CPU: with the kubelet's static CPU manager an exclusive core
+          # (flight: ~4-5 % of a core, RSS peak ~57 MiB; k8s/README.md, "Resources")
           resources:
             requests:
-              cpu: 200m
-              memory: 96Mi
+              cpu: "1"
+              memory: 256Mi
             limits:
               cpu: "1"
               memory: 256Mi

@@ -21,6 +21,11 @@ def rendered():
     return {k: m.render(k) for k in KDIRS}
 
 
+@pytest.fixture(scope="module")
+def cluster_objs():
+    return m.render(m.CLUSTER_KDIR)
+
+
 def test_base_and_two_drone_overlays_render(rendered):
     assert KDIRS[0] == "k8s/base" and len(KDIRS) >= 3, KDIRS
     for kdir, objs in rendered.items():
@@ -30,17 +35,19 @@ def test_base_and_two_drone_overlays_render(rendered):
 
 
 @pytest.mark.parametrize("version", ["1.25.0", "latest"])
-def test_every_object_validates_strictly(rendered, version):
-    kv = pytest.importorskip("kubernetes_validate", reason="kubernetes-validate is a requirements.txt pin")
+def test_every_object_validates_strictly(rendered, cluster_objs, version):
+    pytest.importorskip("kubernetes_validate", reason="kubernetes-validate is a requirements.txt pin")
+    kv = m.kubernetes_validate()
     want = kv.latest_version() if version == "latest" else version
     assert want.startswith("1.") and (version != "latest" or want >= "1.37")
     errors = []
-    for kdir, objs in rendered.items():
+    for kdir, objs in dict(rendered, **{m.CLUSTER_KDIR: cluster_objs}).items():
         for o in objs:
             try:
                 kv.validate(o, want, strict=True)
             except kv.ValidationError as e:
                 errors.append("%s %s/%s: %s" % (kdir, o["kind"], o["metadata"]["name"], e.message))
+            errors += ["%s %s/%s: %s" % (kdir, o["kind"], o["metadata"]["name"], v) for v in m.name_violations(o)]
     assert not errors, "\n".join(errors)
 
 
@@ -50,6 +57,14 @@ def test_strict_validation_rejects_an_unknown_field(rendered):
     deploy["spec"] = dict(deploy["spec"], hostNetwerk=True)
     with pytest.raises(kv.ValidationError):
         kv.validate(deploy, "1.25.0", strict=True)
+
+
+def test_name_checks_reject_what_the_api_server_refuses():
+    bad = {"kind": "Service", "metadata": {"name": "udp.tunnel", "namespace": "Drone1",
+                                           "labels": {"a/b/c": "x", "ok": "-x", "p.io/fine": "y"}},
+           "spec": {"ports": [{"port": 1, "nodePort": 29999}]}}
+    assert m.name_violations(bad) == ["name 'udp.tunnel'", "namespace 'Drone1'", "label a/b/c=x", "label ok=-x",
+                                      "nodePort 29999 outside the default range 30000-32767"]
 
 
 def _walk(obj, path=""):
@@ -176,6 +191,171 @@ def test_overlays_are_independent_stacks(rendered):
         for s in m.of_kind(objs, "Service"):
             node_ports.update(p["nodePort"] for p in s["spec"].get("ports", []) if "nodePort" in p)
     assert len(node_ports) == len(overlays) >= 2
+
+
+# ---- pod security: the namespaces enforce `restricted`, and every container meets it ----
+
+def test_namespaces_enforce_audit_and_warn_the_restricted_profile(rendered):
+    for kdir, objs in rendered.items():
+        (ns,) = m.of_kind(objs, "Namespace")
+        labels = ns["metadata"]["labels"]
+        for mode in ("enforce", "audit", "warn"):
+            assert labels["pod-security.kubernetes.io/" + mode] == "restricted", (kdir, mode)
+            assert labels["pod-security.kubernetes.io/%s-version" % mode] == "latest", (kdir, mode)
+
+
+def test_every_pod_meets_the_restricted_profile(rendered):
+    for kdir, objs in rendered.items():
+        for d in m.of_kind(objs, "Deployment"):
+            t = d["spec"]["template"]
+            assert m.restricted_violations(t["metadata"], t["spec"]) == [], (kdir, d["metadata"]["name"])
+            # every container is checked: the init containers too
+            assert len(m.all_containers(t["spec"])) >= 1 + (d["metadata"]["name"] != "ros-master")
+
+
+def _mpc_template(rendered):
+    import copy
+    return copy.deepcopy(m.by_name(rendered["k8s/base"], "Deployment")["mpc"]["spec"]["template"])
+
+
+def _ros(t):
+    return t["spec"]["containers"][0].setdefault("securityContext", {})
+
+
+def _init(t):
+    return t["spec"]["initContainers"][0].setdefault("securityContext", {})
+
+
+# One breach each of the profile's rules, and the rule the check must name for it.
+BREACHES = {
+    "add SYS_NICE (what the pods had)": (lambda t: _ros(t)["capabilities"].update(add=["SYS_NICE"]), "capabilities add"),
+    "add NET_RAW": (lambda t: _ros(t)["capabilities"].update(add=["NET_RAW"]), "capabilities (baseline)"),
+    "no drop ALL": (lambda t: _ros(t)["capabilities"].update(drop=["NET_RAW"]), "capabilities drop ALL"),
+    "init container may escalate": (lambda t: _init(t).pop("allowPrivilegeEscalation"), "allowPrivilegeEscalation"),
+    "privileged": (lambda t: _ros(t).update(privileged=True), "privileged"),
+    "pod runAsNonRoot unset": (lambda t: t["spec"]["securityContext"].pop("runAsNonRoot"), "runAsNonRoot"),
+    "container runAsNonRoot false": (lambda t: _ros(t).update(runAsNonRoot=False), "runAsNonRoot"),
+    "runAsUser 0": (lambda t: _init(t).update(runAsUser=0), "runAsUser"),
+    "seccomp unset": (lambda t: t["spec"]["securityContext"].pop("seccompProfile"), "seccomp"),
+    "seccomp Unconfined": (lambda t: _ros(t).update(seccompProfile={"type": "Unconfined"}), "seccomp"),
+    "hostNetwork": (lambda t: t["spec"].update(hostNetwork=True), "host namespaces"),
+    "hostPath volume": (lambda t: t["spec"]["volumes"].append({"name": "h", "hostPath": {"path": "/"}}), "volume types"),
+    "hostPort": (lambda t: t["spec"]["containers"][0].setdefault("ports", []).append({"containerPort": 1, "hostPort": 1}),
+                 "hostPort"),
+    "unsafe sysctl": (lambda t: t["spec"]["securityContext"].update(sysctls=[{"name": "kernel.msgmax", "value": "1"}]),
+                      "sysctls"),
+    "SELinux type": (lambda t: _ros(t).update(seLinuxOptions={"type": "spc_t"}), "SELinux"),
+    "AppArmor unconfined": (lambda t: _ros(t).update(appArmorProfile={"type": "Unconfined"}), "AppArmor"),
+    "procMount": (lambda t: _ros(t).update(procMount="Unmasked"), "procMount"),
+    "hostProcess": (lambda t: _ros(t).update(windowsOptions={"hostProcess": True}), "hostProcess"),
+    "probe to another host": (lambda t: t["spec"]["containers"][0].update(
+        livenessProbe={"tcpSocket": {"host": "10.0.0.1", "port": 22}}), "probe or lifecycle host"),
+}
+
+
+@pytest.mark.parametrize("breach", sorted(BREACHES))
+def test_the_restricted_check_catches_each_rule(rendered, breach):
+    t = _mpc_template(rendered)
+    assert m.restricted_violations(t["metadata"], t["spec"]) == []
+    change, rule = BREACHES[breach]
+    change(t)
+    assert rule in [r for r, _ in m.restricted_violations(t["metadata"], t["spec"])], breach
+
+
+# ---- resources: Guaranteed QoS with whole CPUs for the 30 Hz path (k8s/README.md, "Resources") ----
+LATENCY_CRITICAL = ["mpc", "optimizer", "state-estimator", "udp-tunnel"]
+
+
+def test_the_latency_critical_pods_are_guaranteed_with_whole_cpus(rendered):
+    for kdir, objs in rendered.items():
+        for name, d in m.by_name(objs, "Deployment").items():
+            spec = m.pod_spec(d)
+            res = m.main_container(d)["resources"]
+            if name in LATENCY_CRITICAL:
+                assert m.qos_class(spec) == "Guaranteed", (kdir, name)
+                cpu = m.cpu_millis(res["requests"]["cpu"])
+                assert cpu >= 1000 and cpu % 1000 == 0, (kdir, name, res)  # the static CPU manager's condition
+            else:  # the master and the trajectory generator share the node's pool (README: why)
+                assert m.qos_class(spec) == "Burstable", (kdir, name)
+                assert m.cpu_millis(res["limits"]["cpu"]) >= 500, (kdir, name)
+
+
+def test_qos_class_follows_the_kubelet_rules():
+    def pod(main, init=None):
+        return {"containers": [{"resources": main}], "initContainers": [{"resources": init}] if init else []}
+    same = {"requests": {"cpu": "1", "memory": "256Mi"}, "limits": {"cpu": "1000m", "memory": "256Mi"}}
+    assert m.qos_class(pod(same)) == "Guaranteed"
+    assert m.qos_class(pod({"limits": {"cpu": "2", "memory": "1Gi"}})) == "Guaranteed"  # requests default to limits
+    assert m.qos_class(pod(same, {"requests": {"cpu": "10m", "memory": "32Mi"},
+                                  "limits": {"cpu": "100m", "memory": "64Mi"}})) == "Burstable"  # an init container
+    assert m.qos_class(pod({"requests": {"cpu": "120m", "memory": "192Mi"},
+                            "limits": {"cpu": "1", "memory": "512Mi"}})) == "Burstable"  # the mpc's old resources
+    assert m.qos_class(pod({})) == "BestEffort"
+    assert (m.cpu_millis("250m"), m.cpu_millis(2), m.cpu_millis("0.5")) == (250, 2000, 500)
+    assert (m.mem_bytes("1Gi"), m.mem_bytes("64Mi"), m.mem_bytes("1G")) == (2 ** 30, 64 * 2 ** 20, 10 ** 9)
+
+
+# ---- placement, priority and disruption (k8s/README.md, "Placement and priority") ----
+EDGE_LABEL = "paced5g.io/edge"
+
+
+def test_every_pod_runs_at_the_control_priority_defined_once_per_cluster(rendered, cluster_objs):
+    classes = m.by_name(cluster_objs, "PriorityClass")
+    assert all("namespace" not in o["metadata"] for o in cluster_objs), "k8s/cluster holds cluster-wide objects only"
+    for kdir, objs in rendered.items():
+        assert not m.of_kind(objs, "PriorityClass"), "%s: per-drone copies would fight over it" % kdir
+        for d in m.of_kind(objs, "Deployment"):
+            pc = classes[m.pod_spec(d)["priorityClassName"]]
+            # above any workload's default of 0, below system-cluster-critical (2e9)
+            assert 0 < pc["value"] < 2000000000 and pc["globalDefault"] is False, pc
+            assert pc.get("preemptionPolicy", "PreemptLowerPriority") == "PreemptLowerPriority"
+
+
+def test_a_disruption_budget_allows_no_voluntary_eviction_of_the_drones_pods(rendered):
+    for kdir, objs in rendered.items():
+        (pdb,) = m.of_kind(objs, "PodDisruptionBudget")
+        assert pdb["spec"]["maxUnavailable"] == 0 and "minAvailable" not in pdb["spec"], kdir
+        sel = pdb["spec"]["selector"]
+        assert set(sel) == {"matchLabels"}, kdir
+        covered = m.pods_selected(objs, sel["matchLabels"])
+        assert sorted(d["metadata"]["name"] for d in covered) == sorted(m.by_name(objs, "Deployment")), kdir
+
+
+def test_pods_are_pinned_to_edge_nodes_tolerate_their_taint_and_prefer_one_node(rendered):
+    for kdir, objs in rendered.items():
+        for d in m.of_kind(objs, "Deployment"):
+            name, spec = d["metadata"]["name"], m.pod_spec(d)
+            terms = spec["affinity"]["nodeAffinity"]["requiredDuringSchedulingIgnoredDuringExecution"]["nodeSelectorTerms"]
+            # terms are ORed, expressions within one ANDed: every term must demand the edge label
+            for term in terms:
+                assert {"key": EDGE_LABEL, "operator": "In", "values": ["true"]} in term["matchExpressions"], (kdir, name)
+            tol = [t for t in spec["tolerations"] if t["key"] == EDGE_LABEL]
+            assert tol == [{"key": EDGE_LABEL, "operator": "Equal", "value": "true", "effect": "NoSchedule"}], (kdir, name)
+            (pref,) = spec["affinity"]["podAffinity"]["preferredDuringSchedulingIgnoredDuringExecution"]
+            term = pref["podAffinityTerm"]
+            assert term["topologyKey"] == "kubernetes.io/hostname" and "namespaces" not in term \
+                and "namespaceSelector" not in term, (kdir, name)  # its own namespace: this drone's pods only
+            assert len(m.pods_selected(objs, term["labelSelector"]["matchLabels"])) == 6, (kdir, name)
+
+
+# ---- images: the overlays run images pinned by digest (k8s/pin_digests.py) ----
+DIGEST_REF = re.compile(r"^[^@:]+(:[0-9]+)?(/[^@:]+)*@sha256:[0-9a-f]{64}$")
+
+
+def test_overlays_run_every_container_from_an_image_pinned_by_digest(rendered):
+    sys.path.insert(0, m.K8S)
+    import pin_digests
+    pins = pin_digests.pinned()
+    assert set(pins) == set(pin_digests.base_images()), "k8s/components/pinned-images lacks an image of the base"
+    for kdir, objs in rendered.items():
+        if not kdir.startswith("k8s/overlays/"):
+            continue
+        for d in m.of_kind(objs, "Deployment"):
+            for c in m.all_containers(m.pod_spec(d)):
+                assert DIGEST_REF.match(c["image"]), (kdir, d["metadata"]["name"], c["name"], c["image"])
+                assert c["image"].endswith("@" + pins[pin_digests.image_name(c["image"])])
+    res = subprocess.run([sys.executable, os.path.join(m.K8S, "pin_digests.py"), "--check"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
 
 
 # ---- the ConfigMap: the packages' own YAML files, the ones roslaunch loads ----
@@ -313,6 +493,32 @@ def test_pods_put_the_same_parameters_on_the_master_as_the_edge_launch():
     assert set(private) >= DEPLOYMENT_SPECIFIC
 
 
+# Opt-in extras of the edge launch files that the Kubernetes stack does not run (no pod): loaded only
+# under an `if="$(arg X)"` whose default is false. A new one must be added here, or given a pod.
+NOT_DEPLOYED = {
+    "live_view.yaml": "the rviz live view (control.launch live_view:=true), for a desk, not the edge cluster",
+    "aggregator/analyzers_edge.yaml": "diagnostic_aggregator (aggregator:=true; Debian 12 ships none)",
+}
+
+
+def _opt_in_loads(path):
+    """{file: arg} of the config files a launch file loads only when an arg that defaults to false is set."""
+    root = ET.parse(path).getroot()
+    off = {a.get("name") for a in root.iter("arg") if a.get("default") == "false"}
+    out = {}
+
+    def walk(el, gate):
+        m_if = re.match(r"^\$\(arg (\w+)\)$", el.get("if", ""))
+        gate = gate or (m_if.group(1) if m_if and m_if.group(1) in off else None)
+        f = el.get("file", "")
+        if el.tag == "rosparam" and gate and "/config/" in f:
+            out[f.rsplit("/config/", 1)[1]] = gate
+        for child in el:
+            walk(child, gate)
+    walk(root, None)
+    return out
+
+
 def test_launch_files_load_only_files_of_the_configmap_or_the_onboard_side():
     data = m.configmap_files(m.render("k8s/base"))
     launches = glob.glob(os.path.join(m.ROOT, "src", "*", "launch", "*.launch")) + \
@@ -320,8 +526,11 @@ def test_launch_files_load_only_files_of_the_configmap_or_the_onboard_side():
     loads = [(p, f) for p in launches for f in _launch_loads(p)]
     assert loads, "no launch file loads a config file"
     for path, f in loads:
-        if "paced5g_control" in path and _source(f):
-            assert f in data, "%s loads %s, which the edge ConfigMap lacks" % (path, f)
+        if "paced5g_control" not in path or not _source(f):
+            continue
+        if f in NOT_DEPLOYED and (path.endswith(".test") or f in _opt_in_loads(path)):
+            continue  # its own rostest, or opt-in in a launch file
+        assert f in data, "%s loads %s, which the edge ConfigMap lacks (opt-in extras: NOT_DEPLOYED)" % (path, f)
 
 
 # ---- recovery (k8s/README.md "Recovery"): what restarts whom, and within what time ----

@@ -20,10 +20,11 @@ spec:
             readOnlyRootFilesystem: true
             capabilities:
               drop: ["ALL"]
+          # requests == limits: a pod is Guaranteed only if its init containers are too
           resources:
             requests:
-              cpu: 10m
-              memory: 32Mi
+              cpu: 100m
+              memory: 64Mi
             limits:
               cpu: 100m
               memory: 64Mi
