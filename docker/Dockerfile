@@ -39,11 +39,14 @@ RUN /opt/paced5g/docker/catkin_install.sh "paced5g_msgs;paced5g_control;paced5g_
 # The optimizer's compiled solver, built once here so that the optimizer pod is ready in
 # seconds instead of compiling at start, from the same parameter files the ConfigMap ships
 # (the cache key covers them). Needs the precompile entry point paced5g_control.solver_build.
+# The cache writes its libraries owner-only (root's here): the pods' user (uid 10001) must read
+# them to copy and load them (docker/build.sh found the optimizer pod failing on exactly that).
 RUN source /opt/paced5g/install/setup.bash \
  && python3 -m paced5g_control.solver_build --build /opt/paced5g/solver-cache \
       /opt/paced5g/install/share/paced5g_control/config/model.yaml \
       /opt/paced5g/install/share/paced5g_control/config/nmpc.yaml \
-      /opt/paced5g/install/share/paced5g_control/config/optimizer.yaml
+      /opt/paced5g/install/share/paced5g_control/config/optimizer.yaml \
+ && chmod -R a+rX /opt/paced5g/solver-cache
 
 FROM deps AS build-onboard
 COPY src/ src/

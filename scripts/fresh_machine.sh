@@ -13,11 +13,13 @@
 # Mounts live in a private mount namespace (gone with it) and are unmounted on every exit.
 #
 # Usage: scripts/fresh_machine.sh [--suite bookworm|focal] [--without PKG]... [--worktree PATHSPEC]...
-#                                 [--no-rostest] [--keep] [--results DIR (default results/fresh_machine)]
+#                                 [--no-rostest] [--keep] [--base-only] [--results DIR (default results/fresh_machine)]
 #   --worktree P   also copy the working tree's uncommitted state of the paths P (tracked and new
 #                  unignored files, deletions too; "." for all) over the clone: a change not yet committed
 #   --without PKG  make PKG uninstallable in the chroot (an apt pin): setup.sh must fail naming it
 #   --keep         keep the run's root file system (its path is printed)
+#   --base-only    only make (or find) the cached bare root file system and print its tar's path
+#                  (docker/build.sh imports it as the images' debian:bookworm base)
 # Environment: PACED5G_FRESH_CACHE (default /var/cache/paced5g/fresh-SUITE),
 #   PACED5G_FRESH_MIRROR (bookworm: http://deb.debian.org/debian; focal: http://archive.ubuntu.com/ubuntu),
 #   PACED5G_FRESH_ROS_KEYRING (focal: the keyring of packages.ros.org, default
@@ -30,7 +32,7 @@ set -uo pipefail
 {
 
 worktree=()
-suite=bookworm without="" rostest=1 keep=0 results="$PACED5G_ROOT/results/fresh_machine"
+suite=bookworm without="" rostest=1 keep=0 base_only=0 results="$PACED5G_ROOT/results/fresh_machine"
 while [ $# -gt 0 ]; do
   case "$1" in
     --suite) suite="$2"; shift ;;
@@ -38,6 +40,7 @@ while [ $# -gt 0 ]; do
     --worktree) worktree+=("$2"); shift ;;
     --no-rostest) rostest=0 ;;
     --keep) keep=1 ;;
+    --base-only) base_only=1 ;;
     --results) results="$2"; shift ;;
     *) sed -n '/^# Usage/,/^# Environment/p' "${BASH_SOURCE[0]}" >&2; exit 2 ;;
   esac
@@ -130,6 +133,7 @@ else
   mv "$tmp" "$base"
   took[base]="$((SECONDS - t0)) s"
 fi
+[ "$base_only" = 0 ] || { echo "$base"; exit 0; }
 
 # --- this run's root file system, with nothing from the host but the trust store, the proxy
 # settings and the resolver.

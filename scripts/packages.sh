@@ -29,17 +29,20 @@ P5_APT_debian12="$P5_APT_BUILD python3 python3-venv python3-pytest python3-yaml 
   python3-rosbag python3-roslaunch python3-rosmaster python3-rosnode python3-rostopic
   python3-rosservice rosout python3-std-msgs python3-geometry-msgs python3-nav-msgs
   python3-sensor-msgs libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev python3-genpy
-  python3-genmsg python3-rosdep2 python3-diagnostic-msgs iproute2"
+  python3-genmsg python3-rosdep2 python3-diagnostic-msgs python3-visualization-msgs python3-tf2-msgs
+  iproute2"
 
 P5_APT_noetic="$P5_APT_BUILD python3 python3-venv python3-pip python3-pytest python3-yaml
   python3-numpy python3-matplotlib python3-cryptography python3-hypothesis python3-catkin-lint
   ros-noetic-ros-base ros-noetic-rostest ros-noetic-rosbag ros-noetic-nav-msgs
   ros-noetic-geometry-msgs ros-noetic-std-msgs ros-noetic-diagnostic-msgs
+  ros-noetic-visualization-msgs ros-noetic-tf2-msgs
   ros-noetic-message-generation ros-noetic-message-runtime python3-rosdep iproute2"
 
-# Only for the test command's fresh-machine check (scripts/fresh_machine.sh): optional, the
-# check skips itself when it is missing.
-P5_APT_TESTS_debian12="mmdebstrap"
+# Only for the test command's fresh-machine check (scripts/fresh_machine.sh) and its image step
+# (docker/build.sh and tests/deploy/test_images.py: buildah, which brings crun): optional, each
+# check skips itself when its tool is missing.
+P5_APT_TESTS_debian12="mmdebstrap buildah"
 P5_APT_TESTS_noetic="debootstrap"
 
 # tool:package, checked before the steps that use them. "venv" stands for `python3 -m venv`, which

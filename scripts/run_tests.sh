@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every test: linters, ROS-free unit tests (system Python and Python 3.8), rostest integration
 # tests. Does its own set-up. Exits non-zero on any failure and when no test ran.
-# Usage: scripts/run_tests.sh [--unit]   (--unit: skip the rostest integration tests and the
-#   fresh-machine check; PACED5G_FRESH_MACHINE=0 skips only the latter)
+# Usage: scripts/run_tests.sh [--unit]   (--unit: skip the rostest integration tests, the
+#   fresh-machine check and the image step; PACED5G_FRESH_MACHINE=0 skips only the fresh-machine
+#   check, PACED5G_IMAGES=0 only the image step)
 set -uo pipefail
 . "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 "$PACED5G_ROOT/scripts/setup.sh" --tests || exit 1
@@ -68,6 +69,27 @@ if [ "${1:-}" != "--unit" ] && [ "${PACED5G_FRESH_MACHINE:-1}" != 0 ]; then
   # where no chroot can be made, and says why)
   step "fresh machine (scripts/fresh_machine.sh)"
   bash scripts/fresh_machine.sh --results "$RESULTS/fresh_machine" || fail "fresh machine (see $RESULTS/fresh_machine)"
+fi
+
+if [ "${1:-}" != "--unit" ] && [ "${PACED5G_IMAGES:-1}" != 0 ]; then
+  # the edge and onboard images built here with buildah from a locally made Debian 12 base, then
+  # opened and run: their content, and the six edge pods from the edge image flying scenario 1
+  # (issue #15; docker/README.md, "Build here"). Skipped, saying why, where buildah cannot build.
+  step "images (docker/build.sh, tests/deploy/test_images.py)"
+  mkdir -p "$RESULTS/images"
+  bash docker/build.sh; st=$?
+  cp "$PACED5G_STATE/images/"{summary.md,images.json,build-*.log} "$RESULTS/images/" 2>/dev/null
+  if [ "$st" -eq 3 ]; then
+    log "images: SKIPPED (docker/build.sh cannot build here: its reason is above)"
+    printf '<?xml version="1.0"?>\n<testsuite name="images" tests="1"><testcase classname="images" name="build"><skipped message="docker/build.sh cannot build here"/></testcase></testsuite>\n' \
+      > "$RESULTS/images/images_build.xml"
+  elif [ "$st" -ne 0 ]; then
+    fail "image build (see $RESULTS/images/build-*.log)"
+  else
+    PACED5G_IMAGE_TESTS=1 python -m pytest -q tests/deploy/test_images.py --junitxml="$RESULTS/images/test_images.xml" \
+      || fail "image tests"
+    cp "$PACED5G_STATE/images/flight.json" "$RESULTS/images/" 2>/dev/null
+  fi
 fi
 
 step "summary"

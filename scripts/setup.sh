@@ -38,7 +38,7 @@ if [ "$tests" = 1 ]; then
   if [ -n "$missing" ]; then
     log "apt (tests): installing $missing"
     # shellcheck disable=SC2086
-    p5_apt_install $missing || log "apt (tests): $missing not installed: the fresh-machine check will skip itself"
+    p5_apt_install $missing || log "apt (tests): $missing not installed: the fresh-machine check and the image step will skip themselves"
   fi
 fi
 # shellcheck disable=SC2086

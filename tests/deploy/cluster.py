@@ -14,7 +14,7 @@ import threading
 
 import manifests as m
 from kubelet import Pod, probe_budget, tail
-from netns import DRONE_IP, LINK_DRONE_IP, LINK_EDGE_IP, POD_NET, HarnessError, Netns
+from netns import DRONE_IP, LINK_DRONE_IP, LINK_EDGE_IP, POD_NET, HarnessError, Netns, exec_prefix
 
 from paced5g_sim.mission import procs
 
@@ -28,6 +28,7 @@ class Harness:
     """The rendered objects of one kustomization, run as pods. Use as a context manager."""
 
     _runs = 0  # harnesses of this process so far: each names its namespaces p5dep<pid>n<run>-*
+    pod_class = Pod  # images.ImageHarness: pods that run from the built images
 
     def __init__(self, objs, workdir=None, devel=None, secrets=None):
         self.objs = objs
@@ -85,7 +86,7 @@ class Harness:
         for i, d in enumerate(deploys):
             if only is not None and d["metadata"]["name"] not in only:
                 continue
-            pod = Pod(self, d, "%s.%d" % (POD_NET, 10 + i))
+            pod = self.pod_class(self, d, "%s.%d" % (POD_NET, 10 + i))
             pod.ns = self.net.host(pod.name, pod.ip)
             self.pods[pod.name] = pod
         hosts = self.service_hosts()
@@ -163,6 +164,12 @@ class Harness:
         if not isinstance(target, int):
             target = next(p["containerPort"] for p in m.main_container(d)["ports"] if p.get("name") == target)
         return self.pods[d["metadata"]["name"]].ip, target
+
+    def onboard_site(self, drone_ns, env):
+        """Where the drone's master and onboard.launch run: this checkout, in the drone's namespace."""
+        from netns_flight import ENTRYPOINT, Site
+
+        return Site(env, tuple(exec_prefix(drone_ns) + [ENTRYPOINT]))
 
     def add_link_and_drone(self):
         link = self.net.host("link", LINK_EDGE_IP)

@@ -108,6 +108,10 @@ class Pod:
         """`kubectl exec` of a harness command: only image programs are mapped, its own paths are kept."""
         return exec_prefix(self.ns) + [m.to_workspace(a) or a for a in argv]
 
+    def exec_env(self):
+        """The environment of a harness command run with exec_argv (the main container's)."""
+        return self.env(self.container)
+
     # -- lifecycle
     def run_init(self, timeout):
         for c in self.spec.get("initContainers", []):
@@ -155,7 +159,7 @@ class Pod:
 
     def exec_json(self, argv, timeout=30):
         """`kubectl exec`: a command in this pod's namespace with its container's environment."""
-        res = subprocess.run(self.exec_argv(argv), env=self.env(self.container),
+        res = subprocess.run(self.exec_argv(argv), env=self.exec_env(),
                              capture_output=True, text=True, timeout=timeout)
         if res.returncode != 0:
             raise HarnessError("%s: %s failed: %s" % (self.name, " ".join(argv), res.stderr.strip()[-1500:]))

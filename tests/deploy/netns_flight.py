@@ -52,8 +52,10 @@ def _sites(h, link_ns, drone_ns):
     drone_env = dict(h.image_env, ROS_MASTER_URI="http://%s:11311" % DRONE_IP, ROS_IP=DRONE_IP,
                      ROS_HOME=os.path.join(h.workdir, "drone", "ros"))
     return {"link": Site(h.image_env, tuple(exec_prefix(link_ns) + [ENTRYPOINT])),
-            "edge": Site(master.env(master.container), tuple(master.exec_argv(["/ros_entrypoint.sh"]))),
-            "drone": Site(drone_env, tuple(exec_prefix(drone_ns) + [ENTRYPOINT]))}
+            "edge": Site(master.exec_env(), tuple(master.exec_argv(["/ros_entrypoint.sh"]))),
+            "drone": Site(drone_env, tuple(exec_prefix(drone_ns) + [ENTRYPOINT])),
+            # the drone's own software (its master, onboard.launch): the checkout's, or an image's
+            "onboard": h.onboard_site(drone_ns, drone_env)}
 
 
 def _drone_key(h):
@@ -65,9 +67,9 @@ def _drone_key(h):
     return key_file
 
 
-def _start_drone_master(fl, site):
+def _start_drone_master(fl, site, tools):
     fl.start("drone_master", site, ["roscore", "-p", "11311"])
-    probe = subprocess.run(site.argv([sys.executable, PROBE, "master", "--wait", "30"]), env=site.env,
+    probe = subprocess.run(tools.argv([sys.executable, PROBE, "master", "--wait", "30"]), env=tools.env,
                            capture_output=True, text=True, timeout=60)
     if probe.returncode != 0:
         raise HarnessError("onboard master: %s" % probe.stderr)
@@ -90,8 +92,8 @@ def fly_scenario1(h, report, flight_s=25.0, settle_s=5.0, profile="default"):
         # edge-bound datagrams the link's pod-network address, which the tunnel pod can answer.
         fl.link(sites["link"], profile, "0.0.0.0:%d" % LINK_LISTEN_PORT, "%s:%d" % (tip, tport))
         fl.record(sites["edge"], "edge")
-        _start_drone_master(fl, sites["drone"])
-        fl.onboard(sites["drone"], "scenario1", key_file, LINK_DRONE_IP, LINK_LISTEN_PORT)
+        _start_drone_master(fl, sites["onboard"], sites["drone"])
+        fl.onboard(sites["onboard"], "scenario1", key_file, LINK_DRONE_IP, LINK_LISTEN_PORT)
         fl.record(sites["drone"], "onboard")
         fl.wait_live(60.0)
         # an edge command reached the drone (cmd_vel alone may be the onboard tunnel's zero-thrust
