@@ -8,9 +8,11 @@ catkin_package()
 # Nodes: thin rospy shells over src/paced5g_sim. Keep this list in step with nodes/.
 catkin_install_python(
   PROGRAMS
+  nodes/cflib_driver
   nodes/crazyflie_sim
   nodes/fault_injector
   nodes/link_emulator
+  nodes/mocap_to_odometry
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
 )
 
@@ -27,4 +29,6 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/rostest/fault_future_odometry.test)
   add_rostest(test/rostest/fault_optimizer_kill.test)
   add_rostest(test/rostest/fault_delay_step.test)
+  # the mission through the motion-capture path: bridge poses with jitter and occlusions (issue 14)
+  add_rostest(test/rostest/mission_mocap.test)
 endif()

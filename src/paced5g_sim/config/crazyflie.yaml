@@ -70,3 +70,7 @@ crazyflie_sim:
     orientation_noise: 0.001        # std per axis [rad]
     velocity_cutoff: 20.0           # low-pass of the finite-difference velocity [Hz]
     seed: 1
+    output: odometry                # odometry (velocity estimated here) | transform | pose: a bridge's poses
+                                    # for mocap_to_odometry (onboard.launch mocap:=transform sets it and starts it)
+    stamp_jitter: 0.0005            # transform/pose: std of a stamp's error [s] (clipped at 3 std)
+    occlusions: []                  # transform/pose: [[t_start, duration], ...] [s, scenario time]: no poses
