@@ -7,9 +7,9 @@
 Header header
 uint64 seq            # command counter, strictly increasing per MPC run (starts at 1)
 float64 thrust        # collective thrust F [N]
-float64 roll          # desired roll phi_d [rad]
-float64 pitch         # desired pitch theta_d [rad]
-float64 yaw_rate      # desired yaw rate [rad/s] (0: the paper holds yaw at 0)
+float64 roll          # desired roll phi_d [rad]: world-frame tilt (the model's, at yaw 0); the drone turns it
+float64 pitch         # desired pitch theta_d [rad]   into its heading (paced5g_msgs.crazyflie_cmd, docs/interfaces.md)
+float64 yaw_rate      # desired yaw rate [rad/s, ENU: counter-clockwise positive], the mpc's yaw hold
 float64 duration      # how long this command is meant to be applied [s] (the MPC period Ts)
 
 # mode: how the command was produced

@@ -12,6 +12,8 @@ geometry_msgs/Point position   # [m]
 geometry_msgs/Vector3 velocity # [m/s]
 float64 roll               # [rad] (UAV only; 0 for an obstacle)
 float64 pitch              # [rad] (UAV only; 0 for an obstacle)
+# roll, pitch: the tilt as the model's ZYX angles at yaw 0 (the world-frame tilt: the MPC's model has no yaw)
+float64 yaw                # measured yaw [rad, ENU, counter-clockwise] of the odometry used (UAV only; 0 for an obstacle)
 bool active                # false: no valid state (no odometry yet, or obstacle gone)
 string predictor           # "none", "paper" or "rollout"
 uint64 last_cmd_seq        # seq of the newest command included in the prediction (0: none)

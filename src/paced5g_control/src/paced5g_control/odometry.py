@@ -1,8 +1,14 @@
 """Odometry (nav_msgs/Odometry-like) to numpy, with validity checks (ROS-free, duck-typed).
 
-Conventions (docs/interfaces.md): ``twist.twist.linear`` is the WORLD-frame velocity; the
-orientation is the body attitude quaternion, ZYX Euler (yaw, pitch, roll); an obstacle with
-``pose.covariance[0] < 0`` is inactive (a NaN there counts as inactive too).
+Conventions (docs/interfaces.md): ``twist.twist.linear`` is the velocity in ``child_frame_id``,
+the body frame of the pose's orientation (nav_msgs' definition); the paper's estimator wants the
+world-frame velocity, so :func:`odometry_from_msg` rotates it back with that orientation (a ball's
+is the identity). The orientation is the body attitude quaternion, ZYX Euler (yaw, pitch, roll); an
+obstacle with ``pose.covariance[0] < 0`` is inactive (a NaN there counts as inactive too).
+
+Yaw: the MPC's model has none (its roll and pitch are a drone's at yaw 0), so :func:`state_vector`
+gives the measured tilt as the model's angles (paced5g_msgs.rotations.tilt_to_world) and the yaw
+travels on separately (PredictedState.yaw, the mpc's yaw hold).
 
 The one place that says what an odometry may hold: :func:`odometry_from_msg` refuses NaN/inf and
 a broken quaternion, :func:`sample_problem` the same for a sample built by a caller, and
@@ -15,13 +21,11 @@ import math
 
 import numpy as np
 
-from paced5g_msgs.rotations import quaternion_to_euler_zyx
+from paced5g_msgs.rotations import QUATERNION_NORM_TOL, quaternion_to_euler_zyx, rotate_to_world, tilt_to_world
 
 OdometrySample = collections.namedtuple("OdometrySample", "stamp position velocity roll pitch yaw active")
-OdometrySample.__doc__ = ("One odometry: stamp [s, source clock], position [m] and world velocity [m/s] "
+OdometrySample.__doc__ = ("One odometry: stamp [s, source clock], position [m] and WORLD velocity [m/s] "
                           "(ndarray(3)), roll, pitch, yaw [rad] (ZYX), active (bool).")
-
-QUATERNION_NORM_TOL = 0.01  # |q| may deviate this much from 1 (float32 round trips); more is corrupt
 
 
 def stamp_to_sec(t):
@@ -47,10 +51,12 @@ def odometry_from_msg(msg):
     norm = math.sqrt(sum(a * a for a in qv))
     if abs(norm - 1.0) > QUATERNION_NORM_TOL:
         return None, "bad_quaternion"
-    roll, pitch, yaw = quaternion_to_euler_zyx(*(a / norm for a in qv))
+    qx, qy, qz, qw = (a / norm for a in qv)
+    roll, pitch, yaw = quaternion_to_euler_zyx(qx, qy, qz, qw)
     cov = getattr(msg.pose, "covariance", None)
     active = True if cov is None or len(cov) == 0 else bool(float(cov[0]) >= 0.0)
-    return OdometrySample(stamp, np.array(vals[1:4]), np.array(vals[4:7]), roll, pitch, yaw, active), None
+    velocity = np.array(rotate_to_world(qx, qy, qz, qw, vals[4:7]))   # twist: body frame -> world
+    return OdometrySample(stamp, np.array(vals[1:4]), velocity, roll, pitch, yaw, active), None
 
 
 def sample_problem(sample):
@@ -85,9 +91,13 @@ def inside_volume(position, limits):
 
 
 def state_vector(sample):
-    """The model state x = [p, v, phi, theta] (ndarray(8)) of an OdometrySample (yaw dropped:
-    the paper holds yaw at 0)."""
-    return np.concatenate([sample.position, sample.velocity, [sample.roll, sample.pitch]])
+    """The model state x = [p, v, phi, theta] (ndarray(8)) of an OdometrySample: phi, theta the
+    measured tilt as the model's angles at yaw 0 (equal to roll, pitch at yaw 0; the model has no
+    yaw, which the mpc holds apart)."""
+    roll, pitch = sample.roll, sample.pitch
+    if sample.yaw:
+        roll, pitch = tilt_to_world(roll, pitch, sample.yaw)
+    return np.concatenate([sample.position, sample.velocity, [roll, pitch]])
 
 
 class StampGate:
@@ -129,6 +139,8 @@ class StampGate:
         """Returns (reason, resync): (None, False) accepted; (reason, False) refused; (reason,
         True) refused but taken as the new baseline."""
         stamp, arrival = float(stamp), float(arrival)
+        if not (math.isfinite(stamp) and math.isfinite(arrival)):
+            return "non_finite", False      # never a baseline: a NaN would disable every comparison after it
         reason = self._problem(stamp, arrival, offset)
         if reason is None:
             self._accept(stamp, arrival)

@@ -20,10 +20,10 @@ from nav_msgs.msg import Odometry
 
 from paced5g_control.params import TrajectoryConfig
 from paced5g_control.reference_clock import RejoinProfile
-from paced5g_msgs.ros_diagnostics import TOPIC as DIAGNOSTICS
-from paced5g_msgs.ros_diagnostics import status_values
 from paced5g_control.trajectory import make_shape
 from paced5g_msgs.msg import ControlStamped, ReferenceHorizon
+from paced5g_msgs.ros_diagnostics import TOPIC as DIAGNOSTICS
+from paced5g_msgs.ros_diagnostics import status_values
 
 FLY, GAP, BELOW = 2.0, 1.0, 0.6   # [s] of loop-backs before the gap, the gap [s], drone drop [m]
 TIMEOUT = 30.0

@@ -19,7 +19,7 @@ from paced5g_control.model import integrate
 from paced5g_control.params import ModelParams, TrajectoryConfig
 from paced5g_control.trajectory import make_shape
 from paced5g_msgs.msg import ControlStamped, SimGroundTruth
-from paced5g_msgs.rotations import euler_zyx_to_quaternion
+from paced5g_msgs.rotations import euler_zyx_to_quaternion, rotate_to_body
 
 
 def odom(stamp, x, child):
@@ -30,7 +30,8 @@ def odom(stamp, x, child):
     m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z = x[0:3]
     o = m.pose.pose.orientation
     o.x, o.y, o.z, o.w = euler_zyx_to_quaternion(x[6], x[7], 0.0)
-    m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = x[3:6]
+    # the twist in child_frame_id (the body frame), as nav_msgs defines it (docs/interfaces.md)
+    m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = rotate_to_body(o.x, o.y, o.z, o.w, x[3:6])
     return m
 
 

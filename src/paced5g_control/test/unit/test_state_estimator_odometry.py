@@ -39,11 +39,32 @@ def test_quaternion_matches_the_models_thrust_direction():
                                       math.cos(phi) * math.cos(theta)], atol=1e-12)
 
 
+def _zyx_matrix(roll, pitch, yaw):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), written out (independent of paced5g_msgs.rotations)."""
+    cr, sr, cp, sp, cy, sy = (f(a) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
+    return np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]]) \
+        @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+
+
 def test_odometry_conversion():
+    """Twist in the body frame (nav_msgs' child_frame_id, issue #14): read back as world velocity;
+    the tilt as the model's yaw-0 angles of the same thrust axis."""
     s, reason = odometry_from_msg(fake_odometry(stamp=NS(to_sec=lambda: 2.25)))
     assert reason is None and s.stamp == 2.25 and s.active
-    np.testing.assert_allclose(state_vector(s), [0.1, 0.2, 0.8, 0.5, -0.3, 0.1, 0.1, -0.2], atol=1e-12)
+    R = _zyx_matrix(0.1, -0.2, 0.3)
+    x = state_vector(s)
+    np.testing.assert_allclose(x[0:6], [0.1, 0.2, 0.8] + list(R @ [0.5, -0.3, 0.1]), atol=1e-12)
+    phi, theta = x[6], x[7]   # the model's thrust axis at yaw 0 is R's third column
+    np.testing.assert_allclose([math.cos(phi) * math.sin(theta), -math.sin(phi), math.cos(phi) * math.cos(theta)],
+                               R[:, 2], atol=1e-12)
     assert s.yaw == pytest.approx(0.3)
+
+
+def test_at_yaw_0_the_state_is_the_message():
+    s, _ = odometry_from_msg(fake_odometry(rpy=(0.1, -0.2, 0.0)))
+    R = _zyx_matrix(0.1, -0.2, 0.0)
+    np.testing.assert_allclose(state_vector(s), [0.1, 0.2, 0.8] + list(R @ [0.5, -0.3, 0.1]) + [0.1, -0.2],
+                               atol=1e-12)
 
 
 def test_invalid_odometry_is_refused_with_a_reason():
@@ -135,3 +156,12 @@ def test_a_stall_longer_than_the_window_still_refuses_its_released_queue():
     n_late = sum(r[0] == "late" for r in released)
     assert n_late >= 1150 and not any(r[1] for r in released[:n_late])
     assert all(r == (None, False) for r in released[n_late:])
+
+
+def test_a_non_finite_stamp_is_refused_and_never_becomes_the_baseline():
+    gate = StampGate(OdometryLimits())
+    assert gate.check(1.0, 1.05) == (None, False)
+    for t in range(40):   # well past resync_after: a NaN never resyncs, the next genuine one is taken
+        assert gate.check(math.nan if t % 2 else math.inf, 1.1 + 0.1 * t) == ("non_finite", False)
+    assert gate.last_stamp == 1.0
+    assert gate.check(5.0, 5.05) == (None, False) and gate.last_stamp == 5.0

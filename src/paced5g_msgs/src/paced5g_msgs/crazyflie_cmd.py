@@ -12,12 +12,21 @@ cmd_vel fields (crazyflie_ros ``crazyflie_server``):
             model's phi_d.
   linear.z  thrust as the 16-bit motor command shared by the four motors, 0..60000
             (the driver clamps to 60000).
-  angular.z yaw rate [deg/s].
+  angular.z yaw rate [deg/s], CLOCKWISE seen from above positive: the driver passes it on
+            unchanged and the firmware's legacy RPYT commander inverts it (docs/sources.md#crazyflie-yaw),
+            so a counter-clockwise (ENU, positive) yaw rate r goes out as -degrees(r).
+
+Tilt and heading: the MPC's model has no yaw; its (phi_d, theta_d) are the tilt of the thrust axis
+as the ZYX angles of a drone at yaw 0 (the world-frame tilt). The firmware tracks roll and pitch in
+the drone's own heading, so the conversion rotates them by the drone's measured ``yaw`` first
+(:func:`paced5g_msgs.rotations.tilt_to_body`): a drone at yaw 90 deg still accelerates where the MPC meant.
 
 Per-motor thrust (Förster 2015, ETH thesis; docs/sources.md#crazyflie): f[N] = A c^2 + B c + C, c the
 16-bit command.
 """
 import math
+
+from paced5g_msgs.rotations import tilt_to_body
 
 FORSTER_A = 2.130295e-11
 FORSTER_B = 1.032633e-6
@@ -57,26 +66,32 @@ def pwm_to_thrust(pwm):
     return N_MOTORS * pwm_to_motor_thrust(pwm)
 
 
-def command_to_twist_fields(thrust, roll, pitch, yaw_rate=0.0):
-    """u = (F [N], phi_d [rad], theta_d [rad], yaw rate [rad/s]) -> cmd_vel fields.
+def command_to_twist_fields(thrust, roll, pitch, yaw_rate=0.0, yaw=0.0):
+    """u = (F [N], phi_d [rad], theta_d [rad], yaw rate [rad/s, ENU: counter-clockwise positive])
+    -> cmd_vel fields, for a drone whose measured heading is ``yaw`` [rad].
 
-    Returns a dict with keys ``linear_x``, ``linear_y``, ``linear_z``, ``angular_z``, in the
-    driver's units, clamped to its limits (the yaw rate too: the driver passes any value on, and
-    an authentic but wrong 1e9 rad/s would spin the drone). Non-finite inputs raise ValueError:
-    the caller must count and drop such a command rather than send it to the motors.
+    (phi_d, theta_d) are world-frame tilts (the model's, at yaw 0), rotated here into the drone's
+    heading; ``yaw`` 0 leaves them as they are. Returns a dict with keys ``linear_x``,
+    ``linear_y``, ``linear_z``, ``angular_z``, in the driver's units and signs, clamped to its
+    limits (the yaw rate too: the driver passes any value on, and an authentic but wrong 1e9 rad/s
+    would spin the drone). Non-finite inputs raise ValueError: the caller must count and drop such
+    a command rather than send it to the motors.
     """
-    vals = (thrust, roll, pitch, yaw_rate)
+    vals = (thrust, roll, pitch, yaw_rate, yaw)
     if not all(math.isfinite(float(v)) for v in vals):
         raise ValueError("non-finite command %r" % (vals,))
+    if yaw:
+        roll, pitch = tilt_to_body(roll, pitch, yaw)
     clamp = lambda v, lim: min(max(v, -lim), lim)  # noqa: E731
     return {
         "linear_x": clamp(math.degrees(pitch), ANGLE_MAX_DEG),
         "linear_y": clamp(math.degrees(roll), ANGLE_MAX_DEG),
         "linear_z": min(thrust_to_pwm(thrust), PWM_MAX_DRIVER),
-        "angular_z": clamp(math.degrees(yaw_rate), YAW_RATE_MAX_DEG),
+        "angular_z": clamp(-math.degrees(yaw_rate), YAW_RATE_MAX_DEG),
     }
 
 
 def twist_fields_to_command(linear_x, linear_y, linear_z, angular_z):
-    """cmd_vel fields -> (F [N], phi_d [rad], theta_d [rad], yaw rate [rad/s]), no clamping."""
-    return (pwm_to_thrust(linear_z), math.radians(linear_y), math.radians(linear_x), math.radians(angular_z))
+    """cmd_vel fields -> (F [N], phi_d [rad], theta_d [rad] in the drone's heading, yaw rate [rad/s,
+    counter-clockwise positive]), no clamping."""
+    return (pwm_to_thrust(linear_z), math.radians(linear_y), math.radians(linear_x), -math.radians(angular_z))

@@ -5,6 +5,8 @@ them as (w, x, y, z) (the simulator's rigid-body state) reorders at the call.
 """
 import math
 
+QUATERNION_NORM_TOL = 0.01  # |q| may deviate this much from 1 (float32 round trips); more is corrupt
+
 
 def quaternion_to_euler_zyx(x, y, z, w):
     """(roll, pitch, yaw) [rad] of a unit quaternion (x, y, z, w)."""
@@ -43,3 +45,24 @@ def rotate_to_world(x, y, z, w, v):
 def rotate_to_body(x, y, z, w, v):
     """``R^T v``: a world-frame vector in the body frame of attitude (x, y, z, w)."""
     return rotate_to_world(-x, -y, -z, w, v)
+
+
+def tilt_to_body(roll, pitch, yaw):
+    """The world-frame tilt (roll, pitch) [rad], ZYX angles of a drone at yaw 0, as the roll and
+    pitch of the same thrust axis for a drone whose heading is ``yaw`` [rad].
+
+    The MPC's model has no yaw: its attitude and tilt commands are those of a drone at yaw 0. The
+    thrust axis R e3 = [cos(phi) sin(theta), -sin(phi), cos(phi) cos(theta)] is rotated by
+    -yaw about Z and decomposed again, exactly (not a small-angle rotation of the angles).
+    """
+    cr = math.cos(roll)
+    bx, by, bz = cr * math.sin(pitch), -math.sin(roll), cr * math.cos(pitch)
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y = c * bx + s * by, -s * bx + c * by
+    return math.asin(max(-1.0, min(1.0, -y))), math.atan2(x, bz)
+
+
+def tilt_to_world(roll, pitch, yaw):
+    """Inverse of :func:`tilt_to_body`: a yawed drone's ZYX (roll, pitch) as the world-frame tilt
+    (the model's roll and pitch at yaw 0) of the same thrust axis."""
+    return tilt_to_body(roll, pitch, -yaw)

@@ -48,10 +48,11 @@ def test_nan_thrust_maps_to_motors_off():
     assert cf.motor_thrust_to_pwm(float("nan")) == 0.0
 
 
-@pytest.mark.parametrize("yaw_rate, deg", [(1e9, 200.0), (-1e9, -200.0), (math.radians(90.0), 90.0),
-                                           (math.radians(-201.0), -200.0)])
+@pytest.mark.parametrize("yaw_rate, deg", [(1e9, -200.0), (-1e9, 200.0), (math.radians(90.0), -90.0),
+                                           (math.radians(-201.0), 200.0)])
 def test_yaw_rate_is_clamped_like_roll_and_pitch(yaw_rate, deg):
-    """Issue #13 item 6: an authentic 1e9 rad/s went to the driver as 5.7e10 deg/s."""
+    """Issue #13 item 6: an authentic 1e9 rad/s went to the driver as 5.7e10 deg/s. (Signs: the
+    firmware's legacy yaw rate is clockwise positive, issue #14.)"""
     t = cf.command_to_twist_fields(0.3, 0.0, 0.0, yaw_rate)
     assert t["angular_z"] == pytest.approx(deg) and abs(t["angular_z"]) <= cf.YAW_RATE_MAX_DEG
 

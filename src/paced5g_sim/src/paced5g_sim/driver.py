@@ -4,7 +4,9 @@ crazyflie_ros ``cmdVelChanged``: roll = linear.y, pitch = -linear.x (the firmwar
 pitch is nose-up positive), yawrate = angular.z, thrust = min(max(linear.z, 0), 60000) cast
 to uint16. The firmware then negates the legacy pitch back, so at yaw 0 a positive linear.x
 accelerates toward +x world and a positive linear.y (roll) toward -y (see
-paced5g_msgs.crazyflie_cmd, the one conversion shared with the onboard tunnel).
+paced5g_msgs.crazyflie_cmd, the one conversion shared with the onboard tunnel). The yaw rate goes
+on unchanged, and the firmware inverts it (paced5g_sim.firmware): a positive angular.z turns the
+drone clockwise seen from above.
 
 Bad commands, and what happens to them here (each case counted in ``counts``):
   * any non-finite field (NaN, +-inf): REJECTED, the whole command is dropped and does not

@@ -2,7 +2,9 @@
 
 * Legacy RPYT setpoints (crtp_commander_rpyt.c): thrust is locked after boot and after a
   watchdog cut-off until a zero-thrust setpoint arrives; thrust below 1000 means motors off;
-  thrust is capped at 60000; the legacy pitch is nose-up positive (negated back here).
+  thrust is capped at 60000; the legacy pitch is nose-up positive (negated back here); the
+  legacy yaw rate is inverted too ("legacy rate input is inverted": a positive value turns the
+  drone clockwise seen from above, docs/sources.md#crazyflie-yaw), so it is negated here.
 * Setpoint watchdog (commander/supervisor): no setpoint for 0.5 s -> level attitude, thrust
   held; for 2 s -> motors off, and the next setpoint finds the thrust locked again.
 * Attitude controller at 500 Hz: a cascaded P (angle) / PI (body rate) loop like the
@@ -133,8 +135,9 @@ class Firmware:
         sp = self.setpoint
         if sp is None or self.watchdog != "none":
             return 0.0, 0.0, 0.0
-        # legacy pitch is nose-up positive: the firmware negates it back (net: theta_d = linear.x)
-        return math.radians(sp.roll), -math.radians(sp.pitch), math.radians(sp.yawrate)
+        # legacy pitch is nose-up positive: the firmware negates it back (net: theta_d = linear.x);
+        # the legacy yaw rate is clockwise positive: negated into the ENU (counter-clockwise) rate
+        return math.radians(sp.roll), -math.radians(sp.pitch), -math.radians(sp.yawrate)
 
     def update(self, t, s):
         """Run one attitude-loop tick at time ``t`` on body state ``s``; returns 4 motor thrusts [N]."""

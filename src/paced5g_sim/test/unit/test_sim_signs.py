@@ -59,10 +59,12 @@ def test_at_yaw_90_the_body_frame_rotates_with_the_heading():
     assert vy > 0.2 and abs(vx) < 0.02 * vy
 
 
-def test_positive_yaw_rate_turns_counter_clockwise():
+def test_positive_cmd_vel_yaw_rate_turns_clockwise_as_the_firmware_does():
+    """The legacy RPYT yaw rate is inverted in the firmware (docs/sources.md#crazyflie-yaw): a
+    positive angular.z turns the drone clockwise seen from above (yaw decreasing, ENU)."""
     sim = airborne()
     fly(sim, 1.0, yaw_rate=30.0)
-    assert 0.1 < sim.quad.euler()[2] < math.radians(30.0)
+    assert -math.radians(30.0) < sim.quad.euler()[2] < -0.1
 
 
 def test_more_thrust_climbs_less_falls():

@@ -9,7 +9,8 @@ module takes over instead. BRAKE first: a velocity loop a = -``brake_gain`` v (t
 about v / omega (22 cm from 0.5 m/s on the realistic simulator). Then HOLD, for ``hold_time``
 seconds, the point where the brake ended (the hold point; altitude: the one at engagement), then
 descend at ``descent_rate`` and cut the motors ``cut_height`` above the floor. It only needs
-the drone's own odometry (world-frame position and velocity, already on the onboard graph), and
+the drone's own odometry (world-frame position and velocity, already on the onboard graph; the
+arbiter rotates the odometry's body-frame twist to the world frame), and
 the thrust the edge had been commanding (flown commands only): the mean of its vertical component (time constant
 ``hover_tau``) estimates the real hover thrust, so a battery sag or a mass error does not make
 the hold sink (the nominal ``mass`` x ``gravity`` until commands were seen). If
@@ -18,7 +19,8 @@ that odometry is stale too, it flies "blind": level attitude at ``blind_thrust``
 the edge as soon as it flies a command again.
 
 The controller (a velocity loop while braking, a PD on position after) gives a desired
-acceleration a, the altitude a PD in both; with yaw 0 and the model's
+acceleration a, the altitude a PD in both; in the world frame, as the model's tilts (yaw 0: the
+arbiter's conversion rotates them into the drone's heading, as it does the edge's), with the model's
 thrust direction [cos(phi) sin(theta), -sin(phi), cos(phi) cos(theta)] (paper eq. 4, ZYX Euler)
 the input u = (F, phi_d, theta_d) that produces  T = a + [0, 0, g]  is
 F = m |T|, theta_d = atan2(T_x, T_z), phi_d = atan2(-T_y, sqrt(T_x^2 + T_z^2)), with m taken as

@@ -12,12 +12,19 @@
   command is flown again (only if ``failsafe.enabled``; otherwise ``idle``: nothing is
   published and the firmware's own watchdog acts).
 
-Outputs are the cmd_vel field dicts of ``crazyflie_cmd.command_to_twist_fields``.
+Outputs are the cmd_vel field dicts of ``crazyflie_cmd.command_to_twist_fields``. The tilts of
+both the edge's commands and the failsafe's are world-frame (the MPC's model has no yaw); they are
+rotated into the drone's heading by the yaw of the latest local odometry (the freshest there is:
+it has not crossed the link), 0 before the first. Odometry twist is in the body frame
+(nav_msgs' child_frame_id); :meth:`CommandArbiter.on_odometry` rotates it to the world frame the
+failsafe flies on.
 """
 import collections
+import math
 
 from paced5g_msgs import crazyflie_cmd
 from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_NAMES, HEALTH_OPTIMAL
+from paced5g_msgs.rotations import quaternion_to_euler_zyx, rotate_to_world
 from paced5g_tunnel.failsafe import FailsafeParams, LinkLossFailsafe
 from paced5g_tunnel.freshness import CommandFreshness
 
@@ -45,6 +52,7 @@ class CommandArbiter:
         self.last_refusal = None                # reason of the last on_command (None: flown)
         self._t_cmd = None
         self._t_out = None
+        self.yaw = 0.0                          # of the latest local odometry [rad] (heading of the tilts)
 
     @property
     def refused(self):
@@ -63,7 +71,7 @@ class CommandArbiter:
         refused (``last_refusal`` says why). ``stamp`` (edge clock) and ``onboard_clock`` (the
         drone's clock at receipt) [s] and ``seq`` feed the freshness check (skipped without them)."""
         try:
-            fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate)
+            fields = crazyflie_cmd.command_to_twist_fields(thrust, roll, pitch, yaw_rate, self.yaw)
             reason = self._refusal(now, health, seq, stamp, onboard_clock)
         except (ValueError, TypeError):
             fields, reason = None, NON_FINITE
@@ -93,7 +101,20 @@ class CommandArbiter:
             return BLIND
         return None
 
-    def on_odometry(self, now, position, velocity):
+    def on_odometry(self, now, position, velocity, orientation=None):
+        """The drone's own odometry at ``now``: position [m, world], ``velocity`` [m/s] as its twist
+        holds it, in the body frame of ``orientation`` (x, y, z, w); None: already world-frame,
+        heading unknown. A quaternion off unit norm by more than 1 % (corrupt) or non-finite is
+        ignored for the heading and the rotation, and the failsafe finds the odometry unusable."""
+        if orientation is not None:
+            q = tuple(float(c) for c in orientation)
+            n = math.sqrt(sum(c * c for c in q))
+            if not (math.isfinite(n) and abs(n - 1.0) <= 0.01):
+                velocity = (math.nan, math.nan, math.nan)    # the failsafe's freshness check refuses NaN
+            else:
+                q = tuple(c / n for c in q)
+                velocity = rotate_to_world(*q, tuple(float(v) for v in velocity))
+                self.yaw = quaternion_to_euler_zyx(*q)[2]
         self.failsafe.update_odometry(now, position, velocity)
 
     def tick(self, now):
@@ -110,7 +131,7 @@ class CommandArbiter:
             self.failsafe.engage(now)
             self._t_out = None
         if self.mode == FAILSAFE and self._due(now, self.fp.rate):
-            return crazyflie_cmd.command_to_twist_fields(*self.failsafe.command(now))
+            return crazyflie_cmd.command_to_twist_fields(*self.failsafe.command(now), yaw=self.yaw)
         return None
 
     def _due(self, now, rate):

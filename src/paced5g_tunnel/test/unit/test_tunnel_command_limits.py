@@ -12,7 +12,7 @@ HOVER = 0.027 * 9.81
 def test_a_yaw_rate_of_1e9_is_flown_at_the_limit():
     arb = CommandArbiter(10.0, {})
     f = arb.on_command(HOVER, 0.0, 0.0, 1e9, 0.0)
-    assert f is not None and f["angular_z"] == cf.YAW_RATE_MAX_DEG
+    assert f is not None and f["angular_z"] == -cf.YAW_RATE_MAX_DEG   # counter-clockwise: negative (#14)
     assert all(math.isfinite(v) for v in f.values())
 
 

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, field
 from paced5g_msgs.trace import ENV as TRACE_ENV
 from paced5g_sim.mission.flight import Flight, Site
 from paced5g_sim.mission.procs import ProcessGroup, free_port, machine_usage, wait_for
+from paced5g_sim.topics import TWIST_BODY
 
 OPEN_LAP = 20.0  # [s] "one lap" of a shape that does not repeat (hover, waypoints)
 
@@ -155,7 +156,8 @@ def run(spec, run_dir, key_file, log=print, live_timeout=60.0, edge_master=None,
     sites = _sites(logs, uris)
     nmpc = control_config().nmpc
     meta = {"name": spec.name, "spec": asdict(spec), "edge_master": uris["edge"], "onboard_master": uris["onboard"],
-            "r_s": nmpc.r_s, "r_d": nmpc.r_d, "mismatch": mismatch_name(spec.mismatch)}
+            "r_s": nmpc.r_s, "r_d": nmpc.r_d, "mismatch": mismatch_name(spec.mismatch),
+            "odometry_twist": TWIST_BODY}   # how the bags' odometry twist is laid out (report.bags, issue #14)
     with ProcessGroup(logs) as pg:
         fl = Flight(pg, run_dir, spec.name, log)
         _start_masters(fl, sites, uris, own_edge=not edge_master)

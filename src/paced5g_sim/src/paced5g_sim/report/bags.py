@@ -13,6 +13,13 @@ Only scalar fields of MpcDiagnostics are read, so bags of both its layouts decod
 (``counter_names``/``counter_values``, ``geometry_msgs/Point[] predicted_positions``) and the
 new one (counters on ``/diagnostics``, a flat ``float64[] predicted_positions``). The 1 Hz
 ``/diagnostics`` counters are kept per status name as {key: value} strings.
+
+Odometry velocity ``v`` is always world-frame here. Since issue #14 the producers put the twist in
+``child_frame_id`` (the body frame of the pose's orientation, nav_msgs' definition): ``read_bag``
+rotates it back with the recorded orientation (kept as ``q``, x y z w). A bag recorded before
+then held the world velocity itself: the caller says which (``twist``, paced5g_sim.topics
+``TWIST_BODY`` / ``TWIST_WORLD``; the report takes it from run.yaml, report.run); ``twist=None``
+(a layout not known) leaves ``v`` NaN rather than guess.
 """
 from __future__ import annotations
 
@@ -22,7 +29,8 @@ import os
 
 import numpy as np
 
-from paced5g_sim.topics import EDGE_ONLY, ONBOARD_ONLY, TYPES
+from paced5g_msgs.rotations import rotate_to_world
+from paced5g_sim.topics import EDGE_ONLY, ONBOARD_ONLY, TWIST_BODY, TWIST_LAYOUTS, TWIST_WORLD, TYPES
 
 
 def _t(stamp):
@@ -35,15 +43,46 @@ def _xyz(v):
 
 def _odometry(msg):
     cov0 = msg.pose.covariance[0] if len(msg.pose.covariance) else 0.0
+    o = msg.pose.pose.orientation
     return {"t": _t(msg.header.stamp), "p": _xyz(msg.pose.pose.position), "v": _xyz(msg.twist.twist.linear),
-            "active": cov0 >= 0.0}
+            "q": (o.x, o.y, o.z, o.w), "active": cov0 >= 0.0}
+
+
+def world_velocity(v, q, twist):
+    """(n, 3) world-frame velocities of odometry twists ``v`` (n, 3) recorded with orientations ``q``
+    (n, 4: x y z w) in layout ``twist``: TWIST_BODY rotates them, TWIST_WORLD keeps them, None gives
+    NaN. A quaternion that is not one (norm off by more than 1 %) gives NaN for its row."""
+    v = np.asarray(v, dtype=float).reshape(-1, 3)
+    if twist == TWIST_WORLD:
+        return v
+    out = np.full_like(v, np.nan)
+    if twist != TWIST_BODY:
+        return out
+    for i, (vi, qi) in enumerate(zip(v, np.asarray(q, dtype=float).reshape(-1, 4))):
+        n = float(np.linalg.norm(qi))
+        if abs(n - 1.0) <= 0.01:
+            out[i] = rotate_to_world(*(qi / n), vi)
+    return out
 
 
 def _ground_truth(msg):
     return {"t": _t(msg.header.stamp), "p": _xyz(msg.position), "v": _xyz(msg.velocity),
             "rpy": (msg.roll, msg.pitch, msg.yaw), "locked": bool(msg.motors_locked),
             "obstacle_active": bool(msg.obstacle_active), "obstacle_p": _xyz(msg.obstacle_position),
-            "obstacle_v": _xyz(msg.obstacle_velocity)}
+            "obstacle_v": _xyz(msg.obstacle_velocity),
+            # every ball (issue 17; absent from older bags: only the single fields above)
+            "balls_active": tuple(bool(a) for a in getattr(msg, "obstacles_active", ())),
+            "balls_p": tuple(getattr(msg, "obstacles_position", ()))}
+
+
+def _predicted_obstacles(msg):
+    """obstacles/predicted_state: one row per message, its tracks as tuples (OBSTACLE_FIELDS)."""
+    return {"t": _t(msg.header.stamp), "obstacles": [
+        (o.id, _t(o.state.measurement_stamp), o.state.tau) + _xyz(o.state.position)
+        + (bool(o.state.active), o.samples, o.position_sigma, o.track) for o in msg.obstacles]}
+
+
+OBSTACLE_FIELDS = ("id", "t_meas", "tau", "x", "y", "z", "active", "samples", "position_sigma", "track")
 
 
 def _reference(msg):
@@ -116,6 +155,7 @@ CONVERTERS = {
     "paced5g_msgs/SimGroundTruth": _ground_truth,
     "paced5g_msgs/ReferenceHorizon": _reference,
     "paced5g_msgs/PredictedState": _predicted,
+    "paced5g_msgs/PredictedObstacles": _predicted_obstacles,
     "paced5g_msgs/DelayEstimate": _delay,
     "paced5g_msgs/ControlStamped": _command,
     "paced5g_msgs/MpcDiagnostics": _mpc_diagnostics,
@@ -126,7 +166,7 @@ CONVERTERS = {
 }
 # fields kept as Python lists (strings, dicts) instead of numpy arrays
 _OBJECT_FIELDS = ("shape", "predictor", "method", "solver", "status", "endpoint", "drops", "messages", "data",
-                  "disturbance_state")
+                  "disturbance_state", "balls_active", "balls_p", "obstacles")
 
 
 def resolve_topics(available):
@@ -171,10 +211,13 @@ def _columns(rows):
     return out
 
 
-def read_bag(path):
+def read_bag(path, twist=TWIST_BODY):
     """Read one bag. Returns (series, info, warnings): series {canonical topic: {field: array}},
-    info {"topics": {bag topic: type}, "role": ..., "start": s, "end": s}.
+    info {"topics": {bag topic: type}, "role": ..., "start": s, "end": s}. ``twist``: the layout of
+    the odometry twist (module docstring); its velocities come out world-frame.
     """
+    if twist is not None and twist not in TWIST_LAYOUTS:
+        raise ValueError("odometry twist layout must be one of %s or None, got %r" % (TWIST_LAYOUTS, twist))
     import rosbag
 
     warnings = []
@@ -209,4 +252,8 @@ def read_bag(path):
             warnings.append("%s: stopped reading after an error: %s" % (path, exc))
     for name, n in bad.items():
         warnings.append("%s: %d messages on %s could not be converted (different message version?)" % (path, n, name))
-    return {name: _columns(r) for name, r in rows.items()}, info, warnings
+    series = {name: _columns(r) for name, r in rows.items()}
+    for name, cols in series.items():
+        if "nav_msgs/Odometry" in TYPES.get(name, ()) and "q" in cols:
+            cols["v"] = world_velocity(cols["v"], cols["q"], twist)
+    return series, info, warnings

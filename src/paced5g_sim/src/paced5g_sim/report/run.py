@@ -28,6 +28,9 @@ A run directory holds (every file optional except at least one bag):
                  reference never moves, e.g. hover)
   link           the link counters (as link.json)        link.json
   resources      per process CPU % and peak RSS          (not computed: no edge CPU)
+  odometry_twist the odometry twist's layout:            ``world`` in a mission runner's run.yaml
+                 ``child_frame_id`` (nav_msgs, issue     (from before #14: it has
+                 #14) or ``world`` (the velocity)        ``edge_master``), else ``child_frame_id``
   ============== ======================================= =====================================
 
   Keys may also sit under a nested ``spec:`` mapping (the mission runner writes its run
@@ -50,7 +53,7 @@ from paced5g_msgs.modes import MODE_UNCOMPENSATED
 from paced5g_sim.report import timeseries as T
 from paced5g_sim.report.bags import read_bag
 from paced5g_sim.report.link import link_delays
-from paced5g_sim.topics import ONBOARD_ONLY
+from paced5g_sim.topics import ONBOARD_ONLY, TWIST_BODY, TWIST_LAYOUTS, TWIST_WORLD
 
 DEFAULT_SETTLE = 2.0  # [s] after the take-off hold before errors count
 RECOVERY_TOL = 0.10  # [m] "back within 10 cm of the reference"
@@ -127,8 +130,9 @@ class Run:
             return
         self._series = {"edge": {}, "onboard": {}}
         self.bag_info = []
+        twist = self.odometry_twist
         for role, path in self.bags:
-            series, info, warns = read_bag(path)
+            series, info, warns = read_bag(path, twist)
             self.warnings.extend(warns)
             role = role or info.get("role") or "any"
             info["role"] = role
@@ -183,6 +187,28 @@ class Run:
             self._cache["ball"] = res
         return self._cache["ball"]
 
+    def ball_tracks(self):
+        """{ball id: (t, p (K, 3), active (K,))} of every ball from the ground truth's per-ball
+        arrays (issue 17), else {0: the single ball} (older bags), else {}."""
+        if "balls" not in self._cache:
+            gt = self.get("sim/ground_truth")
+            res = {}
+            if gt is not None and any(len(a) for a in gt["balls_active"]):
+                n = max(len(a) for a in gt["balls_active"])
+                act = np.zeros((len(gt["t"]), n), dtype=bool)
+                pos = np.full((len(gt["t"]), n, 3), np.nan)
+                for k, (a, p) in enumerate(zip(gt["balls_active"], gt["balls_p"])):
+                    m = min(len(a), len(p) // 3)
+                    act[k, :m] = a[:m]
+                    pos[k, :m] = np.reshape(p[:3 * m], (m, 3))
+                res = {i: (gt["t"], pos[:, i], act[:, i]) for i in range(n) if act[:, i].any()}
+            else:
+                track = self.obstacle_track()
+                if track is not None:
+                    res = {0: (track[0], track[2], track[3])}
+            self._cache["balls"] = res
+        return self._cache["balls"]
+
     def trace_dir(self):
         """``<run dir>/trace`` when it holds timing marks (the mission runner's edge nodes write them,
         paced5g_msgs.trace), else None."""
@@ -190,6 +216,22 @@ class Run:
         return d if d and glob.glob(os.path.join(d, "*.csv")) else None
 
     # ---- metadata --------------------------------------------------------------------------
+    @property
+    def odometry_twist(self):
+        """The layout of the bags' odometry twist (report.bags): run.yaml's ``odometry_twist``; a
+        mission runner's run.yaml without it (it names ``edge_master``) is from before issue #14,
+        when the twist held the world velocity; bags without run.yaml (a real flight) follow
+        nav_msgs (child_frame_id). An unknown value: None (odometry velocities not read, a warning)."""
+        v = self.meta.get("odometry_twist")
+        if v is None:
+            return TWIST_WORLD if "edge_master" in self.meta else TWIST_BODY
+        if v not in TWIST_LAYOUTS:
+            msg = "run.yaml: odometry_twist = %r is not one of %s: odometry velocities not read" % (v, TWIST_LAYOUTS)
+            if msg not in self.warnings:
+                self.warnings.append(msg)
+            return None
+        return v
+
     def number(self, key):
         """run.yaml's ``key`` as a float; None if absent, or (with a warning) not a finite number."""
         v = self.meta.get(key)
