@@ -11,6 +11,8 @@ add_message_files(
   DelayEstimate.msg
   LinkStats.msg
   MpcDiagnostics.msg
+  PredictedObstacle.msg
+  PredictedObstacles.msg
   PredictedState.msg
   ReferenceHorizon.msg
   ReferencePoint.msg

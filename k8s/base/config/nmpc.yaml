@@ -22,3 +22,5 @@ nmpc:
   slack_l1: 2000.0        # exact penalty on the sphere violation h > 0 [1/m^2]
   slack_l2: 1000.0        # its quadratic part [1/m^4]
   obstacle_gravity: 9.81  # [m/s^2]
+  max_obstacles: 3        # K: obstacle spheres per stage in the solver (its structures are sized by it;
+                          # inactive slots are switched off per solve and change nothing)

@@ -3,8 +3,8 @@
 
 A private roscore, the shipped parameters (model, nmpc, mpc, optimizer) and one of the
 `realtime` settings per variant; a feeder in this process publishes what the state estimator
-and the trajectory generator would: 100 Hz uav/ and obstacle/predicted_state (the fast circle,
-2 mm noise; the obstacle inactive) and the 30 Hz reference. After the first 30 commands the
+and the trajectory generator would: 100 Hz uav/ and obstacles/predicted_state (the fast circle,
+2 mm noise; no obstacle track) and the 30 Hz reference. After the first 30 commands the
 nodes' CPU (/proc, utime + stime) and their `diagnostics` counters are read over `--seconds`;
 each variant runs `--runs` times, alternating, and the table gives medians.
 
@@ -53,16 +53,24 @@ class Feeder:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from paced5g_control.config_files import shipped
-        from paced5g_msgs.ros_diagnostics import status_values
         from paced5g_control.trajectory import make_shape
-        from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, PredictedState, ReferenceHorizon
+        from paced5g_msgs.msg import (
+            ControlStamped,
+            MpcDiagnostics,
+            PredictedObstacles,
+            PredictedState,
+            ReferenceHorizon,
+        )
+        from paced5g_msgs.ros_diagnostics import status_values
 
         self.rospy, self.PredictedState, self.ReferenceHorizon = rospy, PredictedState, ReferenceHorizon
+        self.PredictedObstacles = PredictedObstacles
         cfg = shipped()
         self.Ts, self.N = cfg.nmpc.Ts, cfg.nmpc.horizon
         self.shape = make_shape({"shape": "fast_circle"})
         self.pub_uav = rospy.Publisher("uav/predicted_state", PredictedState, queue_size=1, tcp_nodelay=True)
-        self.pub_obstacle = rospy.Publisher("obstacle/predicted_state", PredictedState, queue_size=1, tcp_nodelay=True)
+        self.pub_obstacle = rospy.Publisher("obstacles/predicted_state", PredictedObstacles, queue_size=1,
+                                            tcp_nodelay=True)
         self.pub_ref = rospy.Publisher("reference", ReferenceHorizon, queue_size=1, tcp_nodelay=True)
         self.diags, self.cmds, self.counters = [], [], {}
         rospy.Subscriber("mpc/diagnostics", MpcDiagnostics, lambda m: self.diags.append(
@@ -86,8 +94,8 @@ class Feeder:
         m.position.x, m.position.y, m.position.z = p + self.rng.normal(0.0, 0.002, 3)
         m.velocity.x, m.velocity.y, m.velocity.z = v
         self.pub_uav.publish(m)
-        o = self.PredictedState()
-        o.header.stamp, o.active, o.predictor, o.disturbance_state = stamp, False, "ballistic", "off"
+        o = self.PredictedObstacles()   # the estimator's message with no track: no obstacle
+        o.header.stamp, o.header.frame_id = stamp, "world"
         self.pub_obstacle.publish(o)
         if k % 3 == 0:
             r = self.ReferenceHorizon()

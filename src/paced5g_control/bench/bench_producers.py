@@ -185,7 +185,17 @@ def estimator_parts(duration):
 
         def delay_msg(tau_new, seq, arrival):
             return er.fill_delay(msgs["delay"], core, tau_new, seq, arrival)
-        obstacle = core.obstacle_to_publish
+        if hasattr(core, "obstacles_to_publish"):   # issue #17: every ball's track in one message
+            msgs["obstacle"] = er.obstacles_msg()
+            fill_one = build
+
+            def build(kind, pred, made, mstamp):
+                if kind != "obstacle":
+                    return fill_one(kind, pred, made, mstamp)
+                return er.fill_obstacles(msgs["obstacle"], pred, made, lambda _id, _stamp: mstamp)
+            obstacle = core.obstacles_to_publish
+        else:
+            obstacle = core.obstacle_to_publish
     except ImportError:     # the package before issue #16: the node built new messages
         def build(kind, pred, made, mstamp):
             x = pred.x
@@ -208,7 +218,9 @@ def estimator_parts(duration):
             msg = T.time(kind + " odometry: deserialise", Odometry().deserialize, data)
             sample, reason = T.time(kind + " odometry: odometry_from_msg", odometry_from_msg, msg)
             if kind == "obstacle":
-                if T.time("obstacle odometry: on_obstacle_odometry", core.on_obstacle_odometry, sample, t, reason):
+                kw = {"obstacle_id": 0} if hasattr(core, "predict_obstacles") else {}
+                if T.time("obstacle odometry: on_obstacle_odometry", core.on_obstacle_odometry, sample, t, reason,
+                          **kw):
                     stamp_o = msg.header.stamp
                 continue
             if not T.time("uav odometry: on_uav_odometry", core.on_uav_odometry, sample, t, reason):
@@ -219,7 +231,7 @@ def estimator_parts(duration):
             made = rospy.Time.from_sec(now)
             out = [T.time("uav odometry: PredictedState (uav)", build, "uav", uav, made, msg.header.stamp)]
             if ob is not None:
-                out.append(T.time("uav odometry: PredictedState (obstacle)", build, "obstacle", ob, made,
+                out.append(T.time("uav odometry: obstacle message", build, "obstacle", ob, made,
                                   stamp_o or rospy.Time(0)))
             for m in out:
                 T.time("uav odometry: serialise", serialised, m)
@@ -349,12 +361,19 @@ def run_mpc_side(out_path):
         fresh.set()
         ages.append(arrival - msg.header.stamp.to_sec())
 
+    try:                # issue #17: every ball's track on obstacles/predicted_state
+        from paced5g_control.mpc_ros import obstacles_from_msg
+        from paced5g_msgs.msg import PredictedObstacles
+        topic, cls, take, convert = "obstacles/predicted_state", PredictedObstacles, core.on_obstacles, obstacles_from_msg
+    except ImportError:
+        topic, cls, take, convert = "obstacle/predicted_state", PredictedState, core.on_obstacle, state_from_msg
+
     def on_obstacle(msg):
         arrival = rospy.get_time()
         with lock:
-            core.on_obstacle(state_from_msg(msg), arrival)
+            take(convert(msg), arrival)
     rospy.Subscriber("uav/predicted_state", PredictedState, on_state, queue_size=1, tcp_nodelay=True)
-    rospy.Subscriber("obstacle/predicted_state", PredictedState, on_obstacle, queue_size=1, tcp_nodelay=True)
+    rospy.Subscriber(topic, cls, on_obstacle, queue_size=1, tcp_nodelay=True)
     rospy.on_shutdown(lambda: json.dump({"ages": ages[50:]}, open(out_path, "w")))
     rospy.spin()
 

@@ -7,10 +7,30 @@ state_estimator:
   predictor: rollout       # rollout (model integrated through the commands in flight) | paper | none
   paper_position_velocity: old  # paper predictor, eq. 11: old (the paper's) | new | mean
   rollout_max_step: 0.02   # RK4 step of the rollout [s] (position error ~1e-8 m over 150 ms)
-  obstacle_model: ballistic  # ballistic (exact free fall) | euler (the paper's eq. 15)
-  obstacle_max_age: 0.5    # obstacle odometry older than this [s] counts as no obstacle
-  obstacle_keepalive: 0.1  # an absent (inactive, stale, none) obstacle is published only when that changes and this
-                           # often [s]; an active one with every UAV prediction (mpc: obstacle_max_age 0.25 s)
+  obstacle_model: kalman   # kalman (the ballistic filter below) | ballistic (exact free fall) | euler (the paper's
+                           # eq. 15): the last two from the ball's latest odometry (p and its twist v)
+  obstacle_max_age: 0.5    # a ball without odometry this long [s] ends its track
+  obstacle_keepalive: 0.1  # with no track, obstacles/predicted_state goes out when that became so and this often [s];
+                           # while any track lives, with every UAV prediction (mpc: obstacle_max_age 0.25 s)
+  obstacles:               # one ballistic Kalman filter per ball, on its positions (obstacle_tracker.py)
+    max_tracks: 6          # balls tracked at once; a sample of one more is dropped (counted)
+    measurement_noise: 0.0005  # std of a measured position coordinate [m] (the sim's mocap: 0.0003)
+    stamp_noise: 0.0005    # std of a stamp against its capture time [s] (x speed = position noise): a bridge stamps at
+                           # receipt (~0.5 ms; the sim's transform/pose output); 0 would let an 8 m/s ball's 4 mm slip
+                           # through as an 8 cm active error (README "Obstacles: the ballistic filter")
+    acceleration_noise: 0.1    # white acceleration the model misses (drag, spin) [m/s^2/sqrt(s)]
+    initial_velocity_sigma: 10.0  # std of v on a track's first sample [m/s] (a mocap bridge gives none)
+    activation_sigma: 0.02 # active only while the predicted position's sigma (largest axis) is below this [m]
+                           # (with stamp_noise 0.0005: 1 cm waits too long at 150 ms, README "Obstacles")
+    gate: 5.0              # a sample this many sigmas off the filter's prediction (sqrt NIS, 3 dof) is gated
+    gate_resync: 3         # ... this many in a row: a bounce (below) ends the track, else it restarts from them
+    bounce_speed: 1.0      # a velocity component reversed by more than this is a bounce [m/s]
+    floor: 0.0             # floor height [m]; a ball centre below floor + radius ends its track
+    radius: 0.05           # ball radius [m] (the sim's)
+    volume_min: [-10.0, -10.0, -1.0]  # tracking volume [m]: a ball measured outside ends its track, one
+    volume_max: [10.0, 10.0, 10.0]    # ... predicted outside (or at the floor) is published inactive
+    drag: 0.0              # quadratic drag k, a = g - k |v| v [1/m] (EKF); 0: free fall (paper eq. 13)
+    drag_max_step: 0.01    # with drag: the prediction's integration step [s]
   max_tau: 0.5             # predictions are clamped to this horizon [s] (counted)
   history_size: 256        # commands remembered for the rollout (~8.5 s at 30 Hz)
   clock_window: 10.0       # onboard clock offset from the loop-backs of the last this long [s] (clock_offset.py)

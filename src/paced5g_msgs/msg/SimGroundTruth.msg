@@ -11,3 +11,8 @@ bool motors_locked               # firmware thrust lock or watchdog cut-off acti
 bool obstacle_active
 geometry_msgs/Point obstacle_position   # [m]
 geometry_msgs/Vector3 obstacle_velocity # [m/s]
+# Every ball (index i = the simulator's ball i, odometry child_frame_id obstacle_<i>); the single
+# obstacle_* fields above are the active ball nearest the UAV (ball 0 when none is active).
+bool[] obstacles_active
+float64[] obstacles_position            # M x 3 [m], row i = ball i
+float64[] obstacles_velocity            # M x 3 [m/s]

@@ -28,9 +28,8 @@ class MpcRequest:
     ref_vel: np.ndarray
     ref_acc: np.ndarray
     u_prev: np.ndarray = None         # (3,) last applied command; None: hover
-    obstacle_active: bool = False
-    obstacle_pos: np.ndarray = None   # (3,) predicted obstacle position at the time of x0
-    obstacle_vel: np.ndarray = None
+    obstacles: np.ndarray = None      # (M, 7) rows [p (3), v (3), r_extra] at the time of x0, M <= K,
+                                      # most important first; r_extra [m] is added to r_s + r_d; None: none
     compensated: bool = True          # x0 was predicted (False: raw odometry, the paper's "without")
     seq: int = 0
     time_budget: float = 0.0          # [s] (<= 0: none)

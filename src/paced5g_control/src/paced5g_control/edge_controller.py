@@ -24,14 +24,18 @@ from paced5g_control import config_files
 from paced5g_control.estimation_core import StateEstimatorCore
 from paced5g_control.mpc_core import MpcCore, ReferenceInput, state_input
 from paced5g_control.mpc_schedule import StepClock
+from paced5g_control.obstacle_selection import ObstacleInput, ObstacleSet
 from paced5g_control.odometry import sample_problem
 from paced5g_control.params import EstimatorConfig, ModelParams, MpcConfig, NmpcConfig, typed
 from paced5g_control.solver_guard import NmpcOptimizer
 
-Command = collections.namedtuple("Command", "u mode seq stamp health")
-Command.__doc__ = ("A command to send: u = [F N, phi_d rad, theta_d rad] (finite, inside every bound), mode "
+Command = collections.namedtuple("Command", "u mode seq stamp health yaw_rate")
+Command.__new__.__defaults__ = (0.0,)
+Command.__doc__ = ("A command to send: u = [F N, phi_d rad, theta_d rad] (finite, inside every bound; the tilt "
+                   "world-frame: rotate it into the drone's heading, paced5g_msgs.crazyflie_cmd), mode "
                    "(paced5g_msgs.modes), seq, stamp [s edge] (when it was computed), health "
-                   "(paced5g_msgs.modes.HEALTH_*: an onboard arbiter does not fly a BLIND one).")
+                   "(paced5g_msgs.modes.HEALTH_*: an onboard arbiter does not fly a BLIND one), yaw_rate "
+                   "[rad/s, ENU] of the yaw hold (paced5g_control.yaw_hold).")
 
 
 def positions_reference(t, positions, dt):
@@ -67,6 +71,7 @@ class EdgeController:
         self._clock = None             # the pod's StepClock, started at the first ready() or step()
         self._fresh = False            # a prediction arrived since the step's window opened
         self.last_result = None        # the optimizer's MpcResult of the last step (None: no call)
+        self.last_obstacles = []       # the ObstaclePredictions of the last accepted odometry
 
     @classmethod
     def from_config(cls, directory=None, solver=None, cache=None, overrides=None):
@@ -84,19 +89,23 @@ class EdgeController:
 
     # --- what reaches the edge ----------------------------------------------------------------
     def on_odometry(self, t, sample, obstacle=None):
-        """The UAV's OdometrySample (and optionally the obstacle's) reached the edge at ``t``: the
-        estimator predicts at once and the MPC keeps the prediction, as the state_estimator
-        pod publishes on every accepted odometry. Returns the UAV Prediction (None: rejected)."""
-        if obstacle is not None:
-            why = sample_problem(obstacle)
-            self.estimator.on_obstacle_odometry(None if why else obstacle, t, why)
+        """The UAV's OdometrySample (and optionally the balls') reached the edge at ``t``: the
+        estimator predicts at once and the MPC keeps the predictions (the UAV's and every
+        ball's track), as the state_estimator pod publishes on every accepted odometry.
+        ``obstacle``: one ball's OdometrySample (id 0) or a mapping {id: OdometrySample}, the
+        ``obstacle_<id>`` streams. Returns the UAV Prediction (None: rejected)."""
+        balls = {} if obstacle is None else obstacle if isinstance(obstacle, dict) else {0: obstacle}
+        for i, ob in balls.items():
+            why = sample_problem(ob)
+            self.estimator.on_obstacle_odometry(None if why else ob, t, why, obstacle_id=i)
         why = sample_problem(sample)
         if not self.estimator.on_uav_odometry(None if why else sample, t, why):   # dropped and counted
             return None
-        pu, po = self.estimator.predict_uav(t), self.estimator.predict_obstacle(t)
+        pu = self.estimator.predict_uav(t)
         if self.core.on_state(state_input(pu, t), t):
             self._fresh = True
-        self.core.on_obstacle(state_input(po, t), t)
+        self.last_obstacles = self.estimator.predict_obstacles(t)   # what the mpc got (a bench judges it)
+        self.core.on_obstacles(obstacle_set(self.last_obstacles, t), t)
         return pu
 
     def on_loopback(self, t, seq, stamp, u=None, duration=None):
@@ -142,7 +151,7 @@ class EdgeController:
         if out.u is None:
             return None
         self.estimator.on_command(out.seq, t, out.u, self.nmpc.Ts, health=out.health)   # the pod's cmd_stamped
-        return Command(out.u, out.mode, out.seq, t, out.health)
+        return Command(out.u, out.mode, out.seq, t, out.health, self.core.yaw_rate_sent)
 
     # --- what happened ----------------------------------------------------------------------------
     @property
@@ -156,6 +165,13 @@ class EdgeController:
         out.update(("opt_" + k, v) for k, v in self.optimizer.counters.items())
         out.update(("est_" + k, v) for k, v in self.estimator.status().items())
         return out
+
+
+def obstacle_set(predictions, made_at):
+    """The ObstacleSet the mpc core takes of estimation_core.ObstaclePrediction's (what
+    mpc_ros.obstacles_from_msg makes of the PredictedObstacles they are published as)."""
+    return ObstacleSet(made_at, tuple(ObstacleInput(p.id, p.state.x, p.position_sigma, p.velocity_sigma,
+                                                    bool(p.state.active)) for p in predictions))
 
 
 def _merged(base, values):

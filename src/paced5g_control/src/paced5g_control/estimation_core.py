@@ -30,6 +30,12 @@ goes through the observer's own gap logic (p, v re-initialised, d kept).
 The onboard clock offset (clock_offset.py) is learnt from loop-backs that matched a recorded
 command and carry an onboard_stamp; every Prediction carries it. A prediction that leaves the
 flight volume is published inactive (``<kind>_prediction_outside_volume``).
+
+Obstacles (issue #17): every ball is its own stream, by the id of its child_frame_id
+(obstacle_tracker.obstacle_id), with its own StampGate, and its own ballistic Kalman filter in
+obstacle_tracker.ObstacleTracker (counters ``obstacle_track_*``). ``obstacle_model`` kalman
+predicts from the filter; ballistic and euler (the paper's eq. 15) from the ball's latest
+odometry as before, with the filter's track life, sigmas and activation rule.
 """
 import collections
 import math
@@ -40,6 +46,7 @@ from paced5g_control.clock_offset import ClockOffsetEstimator
 from paced5g_control.command_history import CommandHistory
 from paced5g_control.delay_estimator import make_delay_estimator
 from paced5g_control.disturbance_observer import DisturbanceObserver
+from paced5g_control.obstacle_tracker import ENDED, ObstacleTracker
 from paced5g_control.odometry import StampGate, inside_volume, limit_problem, state_vector
 from paced5g_control.params import EstimatorConfig, typed
 from paced5g_control.predictor import OBSTACLE_MODELS, make_predictor
@@ -47,14 +54,23 @@ from paced5g_msgs.modes import HEALTH_BLIND, HEALTH_OPTIMAL
 
 Prediction = collections.namedtuple(
     "Prediction", "active x tau measurement_stamp measurement_received predictor last_cmd_seq disturbance "
-                  "disturbance_state clock_offset clock_offset_error clock_synced")
-Prediction.__new__.__defaults__ = (np.zeros(3), "off", 0.0, 0.0, False)
+                  "disturbance_state clock_offset clock_offset_error clock_synced yaw")
+Prediction.__new__.__defaults__ = (np.zeros(3), "off", 0.0, 0.0, False, 0.0)
 Prediction.__doc__ = ("A prediction: active (False: no valid state), x (ndarray(8) UAV, ndarray(6) "
                       "obstacle [p, v]), tau [s], measurement_stamp [s source clock], "
                       "measurement_received [s edge], predictor name, last_cmd_seq (0: none), "
                       "disturbance d ndarray(3) [m/s^2] and the observer's state (UAV only), the "
                       "onboard clock's offset (onboard = edge + clock_offset) [s], its error [s] and "
-                      "whether it is known (clock_synced; False: offset 0).")
+                      "whether it is known (clock_synced; False: offset 0), the measured yaw [rad] (UAV "
+                      "only: the model has none, the mpc holds it apart).")
+
+MAX_WARNINGS = 64   # pending operator warnings kept (the oldest go first)
+
+ObstaclePrediction = collections.namedtuple(
+    "ObstaclePrediction", "id state position_sigma velocity_sigma track samples")
+ObstaclePrediction.__doc__ = ("One ball's track (as paced5g_msgs/PredictedObstacle): id, state (a Prediction, x "
+                              "ndarray(6) [p, v]), the predicted position's / velocity's largest per-axis sigma "
+                              "[m, m/s], track (tentative | confirmed | ended), samples the filter has taken.")
 
 # applied_seq: command applied on board when the odometry was taken; elapsed: for how long [s]
 _Received = collections.namedtuple("_Received", "sample arrival applied_seq elapsed")
@@ -82,7 +98,8 @@ class StateEstimatorCore:
               "rollout": {"max_step": c.rollout_max_step}}.get(name, {})
         self.predictor = make_predictor(name, params, **kw)
         self.obstacle_model = c.obstacle_model
-        self._predict_obstacle = OBSTACLE_MODELS[self.obstacle_model]
+        self._predict_obstacle = OBSTACLE_MODELS.get(self.obstacle_model)   # None: kalman
+        self.tracker = ObstacleTracker(c.obstacles, params.gravity)
         self.obstacle_max_age = c.obstacle_max_age
         self.max_tau = c.max_tau
         self.delay = make_delay_estimator(c.delay)
@@ -94,14 +111,15 @@ class StateEstimatorCore:
         self.nmpc = nmpc
         self.counters = collections.Counter()
         self._uav = None
-        self._obstacle = None
-        self._obstacle_sent = None      # (active, edge time) of the last obstacle prediction published
-        self._warnings = []
+        self._obstacle = {}             # ball id -> _Received, its latest accepted odometry
+        self._obstacle_sent = None      # (any live track, edge time) of the last obstacles published
+        self._warnings = collections.deque(maxlen=MAX_WARNINGS)   # the ROS-free loops never pop them
 
     def pop_warnings(self):
         """What happened since the last call that an operator should hear about, as (kind, text):
         kind "uav_resync", "obstacle_resync" or "clock_offset"; the node logs them (throttled)."""
-        out, self._warnings = self._warnings, []
+        out = list(self._warnings)
+        self._warnings.clear()
         return out
 
     @property
@@ -170,8 +188,9 @@ class StateEstimatorCore:
             self._warnings.append(("clock_offset", "onboard clock offset changed: %+.3f -> %+.3f s (+-%.3f s)"
                                   % (before, after, c.error)))
 
-    def _accept(self, kind, sample, reason, arrival):
-        """Validity, limits and time sanity of one sample. Returns (accepted, resync)."""
+    def _accept(self, kind, sample, reason, arrival, stream=None):
+        """Validity, limits and time sanity of one sample of stream ``stream`` (default: ``kind``;
+        each ball is a stream). Returns (accepted, resync)."""
         if sample is None:
             self.counters["%s_odom_%s" % (kind, reason)] += 1
             return False, False
@@ -179,7 +198,9 @@ class StateEstimatorCore:
         if why is not None:
             self.counters["%s_odom_%s" % (kind, why)] += 1
             return False, False
-        gate = self._gates[kind]
+        gate = self._gates.get(kind if stream is None else stream)
+        if gate is None:
+            gate = self._gates[stream] = StampGate(self.limits)
         before = gate.last_stamp
         why, resync = gate.check(sample.stamp, arrival, self.clock.offset if self.clock.synced else None)
         if why is not None and not resync:
@@ -235,14 +256,41 @@ class StateEstimatorCore:
             return False
         return min(thrusts) <= n.thrust_min + margin or max(thrusts) >= n.thrust_max - margin
 
-    def on_obstacle_odometry(self, sample, arrival, reason=None):
-        """An obstacle odometry; an inactive one is kept (it marks the obstacle absent)."""
-        if not self._accept("obstacle", sample, reason, float(arrival))[0]:
+    def on_obstacle_odometry(self, sample, arrival, reason=None, obstacle_id=0):
+        """One ball's odometry (``obstacle_id`` from obstacle_tracker.obstacle_id; None: not a ball,
+        counted ``obstacle_odom_unknown_id``). Only its stamp, position and activity feed the
+        filter; the velocity is the ballistic / euler models'. Returns True when the tracker took
+        it (a new, updated, gated, restarted or ended track)."""
+        arrival = float(arrival)
+        if obstacle_id is None:
+            self.counters["obstacle_odom_unknown_id"] += 1
             return False
+        stream = ("obstacle", obstacle_id)
+        if stream not in self._gates:
+            self._forget_idle_balls()
+        accepted, resync = self._accept("obstacle", sample, reason, arrival, stream)
+        if not accepted:
+            return False
+        if resync:
+            # the source's clock moved (it stepped back: the gate took a new baseline); the track's
+            # filter lives on the old clock, so every sample would be out of order until it went stale
+            self.tracker.forget(obstacle_id, "resync")
         if not sample.active:
             self.counters["obstacle_inactive"] += 1
-        self._obstacle = _Received(sample, float(arrival), None, 0.0)
+        status = self.tracker.update(obstacle_id, sample.stamp, sample.position, arrival, sample.active)
+        if status in ("dropped_max_tracks", "out_of_order", "ignored"):
+            return False
+        self._obstacle[obstacle_id] = _Received(sample, arrival, None, 0.0)
         return True
+
+    def _forget_idle_balls(self):
+        """Before a StampGate for one more ball id: beyond 4 x max_tracks of them, forget the ids
+        without a track, so a source inventing ids cannot grow the node's memory."""
+        if len(self._gates) - 1 >= 4 * self.cfg.obstacles.max_tracks:
+            live = {tr.id for tr in self.tracker.tracks()}
+            for key in [k for k in self._gates if k != "uav" and k[1] not in live]:
+                del self._gates[key]
+                self._obstacle.pop(key[1], None)
 
     # --- outputs ----------------------------------------------------------------------------
     def _tau(self, now, arrival):
@@ -290,49 +338,69 @@ class StateEstimatorCore:
             active, x = False, x_meas
         self.counters["uav_predictions"] += 1
         return Prediction(active, x, tau, rec.sample.stamp, rec.arrival, self.predictor.name, last_seq, d,
-                          est.state, *self._clock_fields())
+                          est.state, *self._clock_fields(), yaw=float(rec.sample.yaw))
+
+    def predict_obstacles(self, now):
+        """Every ball's track at the same instant as :meth:`predict_uav`, as ObstaclePrediction,
+        sorted by id. A track that ended (floor, bounce, volume, inactive, no sample for
+        ``obstacle_max_age``) is in it once, inactive, and then forgotten."""
+        self.tracker.expire(now, self.obstacle_max_age)
+        clock = self._clock_fields()
+        out = [self._predict_track(tr, now, clock) for tr in self.tracker.tracks()]
+        self.tracker.prune()
+        return out
+
+    def _predict_track(self, tr, now, clock):
+        name = self.obstacle_model if self.predictor.name != "none" else "none"
+        rec = self._obstacle.get(tr.id)
+        kalman = name == "kalman" or rec is None
+        stamp, arrival = (tr.stamp, tr.arrival) if kalman else (rec.sample.stamp, rec.arrival)
+        tau = 0.0 if tr.state == ENDED else self._tau(now, arrival)
+        p, v, sp, sv = tr.predict(tau)
+        if not kalman:
+            s = rec.sample
+            p, v = (s.position, s.velocity) if name == "none" else self._predict_obstacle(
+                s.position, s.velocity, tau, self.params.gravity)
+        x = np.array([p[0], p[1], p[2], v[0], v[1], v[2]], dtype=float)
+        active = self.tracker.active(tr, p, sp)
+        if active and not np.all(np.isfinite(x)):
+            self.counters["obstacle_prediction_non_finite"] += 1
+            active, x = False, np.array(tr.p + tr.v, dtype=float)
+        elif active and not inside_volume(x[0:3], self.limits):
+            self.counters["obstacle_prediction_outside_volume"] += 1
+            active = False
+        if active:
+            self.counters["obstacle_predictions"] += 1
+        state = Prediction(active, x, tau, stamp, arrival, name, 0, np.zeros(3), "off", *clock)
+        return ObstaclePrediction(tr.id, state, sp, sv, tr.state, tr.samples)
 
     def predict_obstacle(self, now):
-        """The obstacle at the same instant as :meth:`predict_uav`; inactive when absent/stale."""
-        rec = self._obstacle
+        """The old single obstacle (kept for callers not yet on :meth:`predict_obstacles`): the
+        active track of lowest id, else an inactive Prediction."""
+        preds = self.predict_obstacles(now)
+        for o in preds:
+            if o.state.active:
+                return o.state
+        if preds:
+            return preds[0].state
+        self.counters["obstacle_none"] += 1
         name = self.obstacle_model if self.predictor.name != "none" else "none"
-        clock = self._clock_fields()
-        if rec is None:
-            self.counters["obstacle_none"] += 1
-            return Prediction(False, np.zeros(6), 0.0, 0.0, 0.0, name, 0, np.zeros(3), "off", *clock)
-        s = rec.sample
-        x_meas = np.concatenate([s.position, s.velocity])
-        absent = Prediction(False, x_meas, 0.0, s.stamp, rec.arrival, name, 0, np.zeros(3), "off", *clock)
-        if not s.active:
-            return absent
-        if float(now) - rec.arrival > self.obstacle_max_age:
-            self.counters["obstacle_stale"] += 1
-            return absent
-        tau = self._tau(now, rec.arrival)
-        p, v = self._predict_obstacle(s.position, s.velocity, tau, self.params.gravity)
-        x = np.concatenate([p, v])
-        if not np.all(np.isfinite(x)):
-            self.counters["obstacle_prediction_non_finite"] += 1
-            return absent
-        if not inside_volume(p, self.limits):
-            self.counters["obstacle_prediction_outside_volume"] += 1
-            return absent
-        self.counters["obstacle_predictions"] += 1
-        return Prediction(True, x, tau, s.stamp, rec.arrival, name, 0, np.zeros(3), "off", *clock)
+        return Prediction(False, np.zeros(6), 0.0, 0.0, 0.0, name, 0, np.zeros(3), "off", *self._clock_fields())
 
-    def obstacle_to_publish(self, now):
-        """:meth:`predict_obstacle` at ``now`` if it is to be published, else None (counted
-        ``obstacle_unchanged``). An active obstacle goes out with every UAV prediction (the same
-        instant as the UAV's, what the avoidance needs); an absent one (inactive, stale, none yet)
-        when it became absent and then every ``obstacle_keepalive``: the mpc keeps the last one it
-        got, so an absent obstacle stays known as absent, a restarted mpc learns it within that
-        period, and the 100 Hz publishing of "no obstacle" (a simulator sends the obstacle's
-        odometry at 100 Hz while it waits to be thrown) is not paid for."""
-        pred = self.predict_obstacle(now)
+    def obstacles_to_publish(self, now):
+        """:meth:`predict_obstacles` at ``now`` if it is to be published, else None (counted
+        ``obstacle_unchanged``). While any track exists (tentative, confirmed, or ended and not
+        yet reported) it goes out with every UAV prediction (the same instant as the UAV's, what
+        the avoidance needs); with none, when that became so and then every
+        ``obstacle_keepalive``: the mpc keeps the last it got, so "no obstacle" stays known, a
+        restarted mpc learns it within that period, and the 100 Hz "no obstacle" of a simulator
+        whose balls wait to be thrown is not paid for."""
+        preds = self.predict_obstacles(now)
+        live = any(o.track != ENDED for o in preds)
         last = self._obstacle_sent
-        if pred.active or last is None or last[0] or not 0.0 <= float(now) - last[1] < self.cfg.obstacle_keepalive:
-            self._obstacle_sent = (pred.active, float(now))
-            return pred
+        if preds or last is None or last[0] or not 0.0 <= float(now) - last[1] < self.cfg.obstacle_keepalive:
+            self._obstacle_sent = (live, float(now))   # an end reported: "none" from then on
+            return preds
         self.counters["obstacle_unchanged"] += 1
         return None
 
@@ -343,6 +411,8 @@ class StateEstimatorCore:
         d.update(("history_" + k, v) for k, v in self.history.counters.items())
         d.update(("disturbance_" + k, v) for k, v in self.observer.status().items())
         d.update(("clock_" + k, v) for k, v in self.clock.status().items())
+        d.update(("obstacle_track_" + k, v) for k, v in self.tracker.counters.items())
+        d["obstacle_tracks"] = self.tracker.live()
         d["predictor"] = self.predictor.name
         d["compensation"] = self.compensation
         return d

@@ -8,7 +8,7 @@ build, at 100 Hz (bench/bench_producers.py).
 """
 import rospy
 
-from paced5g_msgs.msg import DelayEstimate, PredictedState
+from paced5g_msgs.msg import DelayEstimate, PredictedObstacle, PredictedObstacles, PredictedState
 
 
 def prediction_msg():
@@ -32,6 +32,7 @@ def fill_prediction(m, pred, made_at, measurement_stamp):
     m.position.x, m.position.y, m.position.z = x[0], x[1], x[2]
     m.velocity.x, m.velocity.y, m.velocity.z = x[3], x[4], x[5]
     m.roll, m.pitch = (x[6], x[7]) if len(x) >= 8 else (0.0, 0.0)
+    m.yaw = float(getattr(pred, "yaw", 0.0))
     m.active = bool(pred.active)
     m.predictor = pred.predictor
     m.last_cmd_seq = int(pred.last_cmd_seq)
@@ -40,6 +41,32 @@ def fill_prediction(m, pred, made_at, measurement_stamp):
     m.clock_offset = float(pred.clock_offset)
     m.clock_offset_error = float(pred.clock_offset_error)
     m.clock_synced = bool(pred.clock_synced)
+    return m
+
+
+def obstacles_msg():
+    """A PredictedObstacles to refill with :func:`fill_obstacles` (frame ``world``)."""
+    m = PredictedObstacles()
+    m.header.frame_id = "world"
+    return m
+
+
+def fill_obstacles(m, preds, made_at, stamp_of):
+    """Refill PredictedObstacles ``m`` from ``preds`` (estimation_core.ObstaclePrediction list),
+    keeping its PredictedObstacle entries for reuse. ``stamp_of(id, stamp)``: the rospy Time of
+    that ball's odometry stamped ``stamp`` [s] (its header stamp, passed through). Returns ``m``."""
+    items = m.obstacles
+    while len(items) < len(preds):
+        o = PredictedObstacle()
+        o.state.header.frame_id = "world"
+        items.append(o)
+    del items[len(preds):]
+    m.header.stamp = made_at
+    for o, pred in zip(items, preds):
+        o.id = int(pred.id)
+        fill_prediction(o.state, pred.state, made_at, stamp_of(pred.id, pred.state.measurement_stamp))
+        o.position_sigma, o.velocity_sigma = float(pred.position_sigma), float(pred.velocity_sigma)
+        o.track, o.samples = pred.track, int(pred.samples)
     return m
 
 

@@ -215,6 +215,20 @@ class OcpQp:
                     buf = np.ascontiguousarray(part)
                     setter(k, buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), self._qp)
 
+    def set_mask(self, field, mask):
+        """A new mask of ``field`` (flat over the stages); only the stages that change are set."""
+        sizes = {"lbu": self.layout.nu, "ubu": self.layout.nu, "lg": self.layout.ng, "ug": self.layout.ng}[field]
+        m = np.asarray(mask, dtype=float).reshape(-1)
+        if m.size != int(sizes.sum()):
+            raise ValueError("mask %s needs %d entries, got %d" % (field, int(sizes.sum()), m.size))
+        setter = getattr(self._lib, "d_ocp_qp_set_%s_mask" % field)
+        cuts = np.cumsum(sizes)[:-1]
+        for k, (new, old) in enumerate(zip(np.split(m, cuts), np.split(self.masks[field], cuts))):
+            if new.size and not np.array_equal(new, old):
+                buf = np.ascontiguousarray(new)
+                setter(k, buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), self._qp)
+        self.masks[field] = m.copy()
+
     # -- per call -------------------------------------------------------------------------------
     def solve(self):
         """Pack :attr:`data`, run the IPM, unpack u and x. Returns (status code, iterations)."""

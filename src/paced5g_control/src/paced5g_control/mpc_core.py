@@ -52,6 +52,12 @@ fresh state) or BLIND (hover, a stale state, an older plan). BLIND commands are 
 loop-back and the onboard log show the edge is alive) but the onboard arbiter does not fly them:
 to the drone they are silence, and its link-loss failsafe takes over.
 
+Obstacles: the last ObstacleSet (PredictedObstacles; the single-obstacle :meth:`MpcCore.on_obstacle`
+is a set of one) replaces the one before; a step with none active, or a set older than
+``obstacle_max_age``, sends no obstacle (``obstacle_absent``, ``obstacle_stale``); otherwise the
+``nmpc.max_obstacles`` active ones nearest to the drone's predicted path go as rows [p, v,
+r_extra] with the margin of their uncertainty (obstacle_selection; more: ``obstacles_over_capacity``).
+
 Input times: an input refused for its time (a reference due more than
 ``reference_future_tolerance`` after its arrival, a prediction made more than
 ``state_future_tolerance`` after it, or one not newer than the last kept) is counted
@@ -67,6 +73,8 @@ import numpy as np
 
 from paced5g_control.contract import MpcRequest, Plan, clip_command, fallback_command
 from paced5g_control.model import NU, NX
+from paced5g_control.obstacle_selection import ObstacleInput, ObstacleSet, select
+from paced5g_control.yaw_hold import yaw_rate_command
 from paced5g_msgs.modes import (
     HEALTH_BLIND,
     HEALTH_DEGRADED,
@@ -80,16 +88,18 @@ from paced5g_msgs.modes import (
 
 StateInput = collections.namedtuple(
     "StateInput", "x tau measurement_stamp measurement_received made_at active predictor disturbance "
-                  "clock_offset clock_synced")
-StateInput.__new__.__defaults__ = (None, 0.0, False)
+                  "clock_offset clock_synced yaw")
+StateInput.__new__.__defaults__ = (None, 0.0, False, 0.0)
 StateInput.__doc__ = ("A PredictedState as numbers: x ndarray(8) (obstacle: [p, v] 6), tau [s], "
                       "measurement_stamp [s source clock], measurement_received and made_at [s edge], "
                       "active, predictor name, disturbance d ndarray(3) [m/s^2] (UAV; None: 0), "
-                      "clock_offset [s] (onboard = edge + offset) and whether it is known (clock_synced).")
+                      "clock_offset [s] (onboard = edge + offset) and whether it is known (clock_synced), "
+                      "the measured yaw [rad] (UAV; the model has none: yaw_hold).")
 
 MpcOutput = collections.namedtuple("MpcOutput", "u mode seq health")
 MpcOutput.__doc__ = ("What MpcCore.finish sends: u ndarray(3) [F N, phi_d rad, theta_d rad], mode and health "
-                     "(paced5g_msgs.modes), seq; all None when nothing is sent yet.")
+                     "(paced5g_msgs.modes), seq; all None when nothing is sent yet. Its yaw rate: "
+                     "MpcCore.yaw_rate_sent.")
 
 
 def state_input(prediction, made_at):
@@ -97,7 +107,8 @@ def state_input(prediction, made_at):
     side of the uav/ and obstacle/predicted_state topics, without the message in between."""
     p = prediction
     return StateInput(p.x, p.tau, p.measurement_stamp, p.measurement_received, made_at, p.active, p.predictor,
-                      p.disturbance, float(getattr(p, "clock_offset", 0.0)), bool(getattr(p, "clock_synced", False)))
+                      p.disturbance, float(getattr(p, "clock_offset", 0.0)), bool(getattr(p, "clock_synced", False)),
+                      float(getattr(p, "yaw", 0.0)))
 
 
 ReferenceInput = collections.namedtuple("ReferenceInput", "stamp dt positions velocities accelerations")
@@ -111,7 +122,8 @@ COUNTERS = ("steps", "sent", "no_state", "no_reference", "state_invalid", "state
             "mode_uncompensated", "reference_future", "reference_resync", "state_future", "state_resync",
             "obstacle_future", "obstacle_resync", "clock_offset_used", "uplink_delay_implausible",
             "optimizer_abandoned", "health_optimal", "health_degraded", "health_blind",
-            "late_answer_adopted", "late_answer_used", "late_answer_superseded", "late_answer_unusable")
+            "late_answer_adopted", "late_answer_used", "late_answer_superseded", "late_answer_unusable",
+            "obstacles_over_capacity")
 
 
 class Resync:
@@ -193,7 +205,8 @@ class MpcCore:
         self.warn = warn or (lambda _msg: None)
         self.counters = collections.OrderedDict((k, 0) for k in COUNTERS)
         self.state = None
-        self.obstacle = None
+        self.obstacle = None          # the last single-obstacle input (on_obstacle), or None
+        self.obstacles = None         # the obstacles the steps use: ObstacleSet, or None
         self.reference = None
         self.resync = {k: Resync(cfg.resync_after) for k in ("state", "obstacle", "reference")}
         self.u_prev = None            # last command sent
@@ -208,6 +221,7 @@ class MpcCore:
         self.fresh = False            # the current step built a request: its state is fresh
         self.now = None               # the current step's stamp [s edge]
         self.predicted = None         # predicted positions (K, 3) behind the last command sent, or None
+        self.yaw_rate_sent = 0.0      # the yaw hold's rate [rad/s, ENU] of the last command sent (yaw_hold)
 
     def count(self, key, n=1):
         self.counters[key] = self.counters.get(key, 0) + n
@@ -241,7 +255,7 @@ class MpcCore:
         if not st.active:
             self.count("state_inactive")
             return False
-        vals = (st.tau, st.measurement_stamp, st.measurement_received, st.made_at, st.clock_offset)
+        vals = (st.tau, st.measurement_stamp, st.measurement_received, st.made_at, st.clock_offset, st.yaw)
         d_ok = st.disturbance is None or (len(st.disturbance) == 3 and np.all(np.isfinite(st.disturbance)))
         if len(st.x) != NX or not (np.all(np.isfinite(st.x)) and all(math.isfinite(v) for v in vals)) \
                 or st.tau < 0 or not d_ok:
@@ -256,17 +270,39 @@ class MpcCore:
         return True
 
     def on_obstacle(self, ob, now=None):
-        """An obstacle prediction that arrived at ``now``; an inactive one replaces the last (the
-        obstacle is gone)."""
+        """One obstacle's prediction (a StateInput, the single-obstacle topic) that arrived at
+        ``now``: the set of one obstacle (id 0, no uncertainty) of :meth:`on_obstacles`; an
+        inactive one replaces the last (the obstacle is gone)."""
         if not math.isfinite(ob.made_at) or (ob.active and not (len(ob.x) >= 6 and np.all(np.isfinite(ob.x[:6])))):
             self.count("obstacle_invalid")
-            self.obstacle = None
+            self.obstacle = self.obstacles = None
             return False
-        newer = self.obstacle is None or ob.made_at >= self.obstacle.made_at
-        ahead = ob.made_at - now if now is not None else 0.0
-        if not self._timely("obstacle", ob.made_at, newer, ahead, self.cfg.state_future_tolerance, now):
+        one = ObstacleSet(ob.made_at, (ObstacleInput(0, np.asarray(ob.x[:6], dtype=float), 0.0, 0.0, bool(ob.active)),))
+        if not self.on_obstacles(one, now):
             return False
         self.obstacle = ob
+        return True
+
+    def on_obstacles(self, obs, now=None):
+        """The obstacles' predictions (an ObstacleSet, PredictedObstacles) that arrived at ``now``:
+        they replace the last set (an obstacle not in it is gone). An active obstacle with a
+        non-finite state or uncertainty is dropped from it (``obstacle_invalid``), the others kept."""
+        if not math.isfinite(obs.made_at):
+            self.count("obstacle_invalid")
+            self.obstacles = None
+            return False
+        kept = []
+        for ob in obs.obstacles:
+            if ob.active and not (len(ob.x) >= 6 and np.all(np.isfinite(ob.x[:6]))
+                                  and all(math.isfinite(v) and v >= 0 for v in (ob.position_sigma, ob.velocity_sigma))):
+                self.count("obstacle_invalid")
+                continue
+            kept.append(ob)
+        newer = self.obstacles is None or obs.made_at >= self.obstacles.made_at
+        ahead = obs.made_at - now if now is not None else 0.0
+        if not self._timely("obstacle", obs.made_at, newer, ahead, self.cfg.state_future_tolerance, now):
+            return False
+        self.obstacles = ObstacleSet(obs.made_at, tuple(kept))
         return True
 
     def on_reference(self, ref, now=None):
@@ -340,14 +376,15 @@ class MpcCore:
         req = MpcRequest(x0=np.asarray(st.x, dtype=float), ref_pos=pos, ref_vel=vel, ref_acc=acc,
                          u_prev=self.u_prev, compensated=self.compensated, seq=self.seq + 1,
                          time_budget=self.cfg.time_budget, disturbance=self.disturbance())
-        ob = self.obstacle
-        if ob is None or not ob.active:
+        obs = self.obstacles
+        if obs is None or not any(ob.active for ob in obs.obstacles):
             self.count("obstacle_absent")
-        elif now - ob.made_at > self.cfg.obstacle_max_age:
+        elif now - obs.made_at > self.cfg.obstacle_max_age:
             self.count("obstacle_stale")
-        else:
-            req.obstacle_active = True
-            req.obstacle_pos, req.obstacle_vel = np.asarray(ob.x[0:3], float), np.asarray(ob.x[3:6], float)
+        else:   # the K nearest to the drone's predicted path, with their margins (obstacle_selection)
+            req.obstacles, left_out = select(obs.obstacles, req.x0, self.predicted, c, self.cfg)
+            if left_out:
+                self.count("obstacles_over_capacity", left_out)
         self.fresh = True
         return req, info
 
@@ -403,7 +440,16 @@ class MpcCore:
         self.u_prev = u
         self.seq += 1
         self.count("sent")
+        self.yaw_rate_sent = self.yaw_rate()
         return MpcOutput(u, mode, self.seq, health)
+
+    def yaw_rate(self):
+        """The yaw hold's rate [rad/s, ENU] for this step: toward ``yaw_setpoint`` from the state's
+        measured yaw when the step's state is fresh, else 0 (the firmware holds its heading)."""
+        c = self.cfg
+        if not self.fresh or self.state is None:
+            return 0.0
+        return yaw_rate_command(self.state.yaw, c.yaw_setpoint, c.yaw_gain, c.yaw_rate_max)
 
     @staticmethod
     def _solved_input(result, failure):

@@ -24,6 +24,7 @@ from paced5g_control.bounded_call import BoundedCall
 from paced5g_control.contract import MpcRequest, MpcResult
 from paced5g_control.model import NU, NX
 from paced5g_control.mpc_core import ReferenceInput, StateInput
+from paced5g_control.obstacle_selection import ObstacleInput, ObstacleSet
 from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon
 from paced5g_msgs.srv import SolveMpc, SolveMpcRequest, SolveMpcResponse
 
@@ -93,7 +94,16 @@ def state_from_msg(msg):
     x = np.array(_xyz(msg.position) + _xyz(msg.velocity) + [msg.roll, msg.pitch], dtype=float)
     return StateInput(x, float(msg.tau), _sec(msg.measurement_stamp), _sec(msg.measurement_received),
                       _sec(msg.header.stamp), bool(msg.active), msg.predictor, np.array(_xyz(msg.disturbance)),
-                      float(msg.clock_offset), bool(msg.clock_synced))
+                      float(msg.clock_offset), bool(msg.clock_synced), float(msg.yaw))
+
+
+def obstacles_from_msg(msg):
+    """PredictedObstacles -> ObstacleSet (made_at: header.stamp; each obstacle's [p, v], its
+    sigmas, and active = state.active: only those are avoided)."""
+    return ObstacleSet(_sec(msg.header.stamp), tuple(
+        ObstacleInput(int(o.id), np.array(_xyz(o.state.position) + _xyz(o.state.velocity), dtype=float),
+                      float(o.position_sigma), float(o.velocity_sigma), bool(o.state.active))
+        for o in msg.obstacles))
 
 
 def reference_from_msg(msg):
@@ -147,8 +157,7 @@ def request_to_msg(req, stamp):
     m.compensated = bool(req.compensated)
     m.reference = _wire(np.hstack([np.asarray(a, dtype=float).reshape(-1, 3)
                                    for a in (req.ref_pos, req.ref_vel, req.ref_acc)]))
-    m.obstacle_active = bool(req.obstacle_active)
-    m.obstacle = _wire(np.r_[req.obstacle_pos, req.obstacle_vel] if req.obstacle_active else None)
+    m.obstacles = _wire(req.obstacles)
     m.u_prev = _wire(req.u_prev)
     m.time_budget = float(req.time_budget)
     m.disturbance = _wire(req.disturbance)
@@ -157,7 +166,8 @@ def request_to_msg(req, stamp):
 
 def request_from_msg(m):
     """SolveMpcRequest -> MpcRequest. Arrays of the wrong size become NaN (rejected and counted
-    by the optimizer as an invalid state, reference or obstacle)."""
+    by the optimizer as an invalid state, reference or obstacle: obstacles not in whole rows of
+    7 are one NaN row)."""
     x0 = np.asarray(m.x0, dtype=float) if len(m.x0) == NX else np.full(NX, math.nan)
     ref = _rows(m.reference, 9)
     if ref is None:
@@ -166,9 +176,9 @@ def request_from_msg(m):
                      u_prev=np.asarray(m.u_prev, dtype=float) if len(m.u_prev) else None,
                      compensated=bool(m.compensated), seq=int(m.seq), time_budget=float(m.time_budget),
                      disturbance=np.asarray(m.disturbance, dtype=float) if len(m.disturbance) else None)
-    if m.obstacle_active:
-        ob = np.asarray(m.obstacle, dtype=float) if len(m.obstacle) == 6 else np.full(6, math.nan)
-        req.obstacle_active, req.obstacle_pos, req.obstacle_vel = True, ob[0:3], ob[3:6]
+    if len(m.obstacles):
+        rows = _rows(m.obstacles, 7)
+        req.obstacles = rows if rows is not None else np.full((1, 7), math.nan)
     return req
 
 
@@ -197,14 +207,15 @@ def result_from_response(r):
                      predicted_positions=_rows(r.predicted_positions, 3), u_plan=_rows(r.u_plan, NU))
 
 
-def command_msg(u, mode, seq, stamp, duration, health):
-    """ControlStamped of one MpcCore.finish output (onboard_stamp stays zero: the drone writes it)."""
+def command_msg(u, mode, seq, stamp, duration, health, yaw_rate=0.0):
+    """ControlStamped of one MpcCore.finish output (onboard_stamp stays zero: the drone writes it);
+    ``yaw_rate`` [rad/s, ENU] the yaw hold's."""
     c = ControlStamped()
     c.header.stamp = _time(stamp)
     c.header.frame_id = FRAME
     c.seq = int(seq)
     c.thrust, c.roll, c.pitch = (float(v) for v in u)
-    c.yaw_rate = 0.0
+    c.yaw_rate = float(yaw_rate)
     c.duration = float(duration)
     c.mode = int(mode)
     c.health = int(health)

@@ -22,11 +22,15 @@ Constraints, j over the whole horizon:
   u_max <= u <= u_min; the meaning, inputs inside their bounds, is what is implemented);
 - rate bounds |phi_d,j - phi_d,j-1| <= dphi_max and the same for theta (eqs. 16-18), per step,
   with phi_d,-1 the last applied command;
-- the obstacle sphere h_j = (r_s + r_d)^2 - |p^o_j - p_j|^2 <= 0 for j = 1..N along the
-  obstacle's predicted path (eq. 19 prints h > 0; the meaning, stay outside, is implemented).
-  It is softened: h_j <= s_j, s_j >= 0 with an exact L1 penalty w_1 (plus a small quadratic
-  w_2 for conditioning), so an obstacle that appears inside the sphere never makes the problem
-  infeasible; the penetration that remains is reported.
+- the obstacle spheres h_ij = (r_s + r_d + r_extra_i)^2 - |p^o_ij - p_j|^2 <= 0 for j = 1..N
+  along each obstacle i's predicted path (eq. 19 prints h > 0; the meaning, stay outside, is
+  implemented), for up to K = ``max_obstacles`` obstacles (ours: the paper has one); r_extra_i
+  >= 0 is the margin the MPC adds from the prediction's uncertainty. They are softened:
+  h_ij <= s_j, s_j >= 0 (one slack per stage for all obstacles: the worst one is what it
+  pays for) with an exact L1 penalty w_1 (plus a small quadratic w_2 for conditioning), so an
+  obstacle that appears inside its sphere never makes the problem infeasible; the penetration
+  that remains is reported. A slot without an obstacle has its rows switched off per solve
+  (no upper bound: solvers.py), so it changes nothing in the solution.
 
 Transcription: multiple shooting with explicit RK4 over each Ts (``integrator: rk4``, default;
 the paper's forward Euler is ``euler``). RK4 because with Ts = 33 ms and the 0.2 s attitude
@@ -47,7 +51,7 @@ from paced5g_control.model import NU, NX, dynamics, input_for_acceleration, rk4_
 
 NZ = NX + NU      # augmented state z = [x, u_prev]
 NV = NU + 1       # stage variables besides z: u and the obstacle slack s
-NG_STAGE = 3      # stage constraints: obstacle, roll rate, pitch rate
+NG_RATE = 2       # stage constraints after the K obstacle rows: roll rate, pitch rate
 FAR_AWAY = 1.0e3  # [m] where an absent obstacle is put (its constraint is switched off as well)
 
 
@@ -65,6 +69,28 @@ def obstacle_path(p_o, v_o, cfg):
     t = np.arange(cfg.horizon + 1) * cfg.Ts
     g = np.array([0.0, 0.0, -cfg.obstacle_gravity])
     return np.asarray(p_o, float)[None, :] + t[:, None] * np.asarray(v_o, float)[None, :] + 0.5 * t[:, None] ** 2 * g
+
+
+def obstacle_paths(rows, cfg):
+    """(K, N+1, 3) paths, (K,) active flags and (K,) margins r_extra of up to K rows
+    [p (3), v (3), r_extra] (slots beyond the rows: far away, inactive, margin 0)."""
+    K, n = cfg.max_obstacles, cfg.horizon + 1
+    paths, active, extra = np.full((K, n, 3), FAR_AWAY), np.zeros(K, bool), np.zeros(K)
+    for i, row in enumerate(np.asarray(rows, dtype=float).reshape(-1, 7)[:K]):
+        paths[i] = obstacle_path(row[0:3], row[3:6], cfg)
+        active[i], extra[i] = True, row[6]
+    return paths, active, extra
+
+
+def sphere_clearance(X, paths, active, radii):
+    """(worst penetration [m] (0: none), smallest distance [m] (inf: no obstacle)) of the positions
+    X[1:] against the active obstacles' paths[:, 1:] and spheres of ``radii`` (K,)."""
+    if not np.any(active):
+        return 0.0, math.inf
+    P = np.asarray(X)[1:, 0:3]
+    d = np.linalg.norm(np.asarray(paths)[active][:, 1:] - P[None], axis=2)      # (A, N)
+    worst = np.max(np.asarray(radii, dtype=float)[active] - d.min(axis=1))
+    return float(max(0.0, worst)), float(d.min())
 
 
 def reference_states(pos, vel, acc, model, cfg, d=None):
@@ -96,9 +122,11 @@ def reference_states(pos, vel, acc, model, cfg, d=None):
 class NmpcProblem:
     """The NLP of eqs. 17-19 for one configuration, with packing helpers.
 
-    Parameters p (one vector): x0 (8), u_prev (3), x^d (N+1 x 8), u^r (N x 3), obstacle path
-    (N+1 x 3), obstacle active (1), disturbance d (3). Decision vector w (multiple shooting): per stage k < N
-    [z_k (11), u_k (3), s_k (1)], then z_N; single shooting: per stage [u_k, s_k].
+    Parameters p (one vector): x0 (8), u_prev (3), x^d (N+1 x 8), u^r (N x 3), K obstacle paths
+    (N+1 x 3 each), their active flags (K), their margins r_extra (K), disturbance d (3).
+    Decision vector w (multiple shooting): per stage k < N [z_k (11), u_k (3), s_k (1)], then
+    z_N; single shooting: per stage [u_k, s_k]. Stage constraints: K sphere rows, then the roll
+    and pitch rate rows.
     """
 
     def __init__(self, cfg, model):
@@ -107,7 +135,8 @@ class NmpcProblem:
         cfg.check()
         self.cfg, self.model = cfg, model
         self.N = N = cfg.horizon
-        self.np_ = NX + NU + (N + 1) * NX + N * NU + (N + 1) * 3 + 1 + 3
+        self.K = K = cfg.max_obstacles
+        self.np_ = NX + NU + (N + 1) * NX + N * NU + K * ((N + 1) * 3 + 2) + 3
         self.ms = cfg.transcription == "multiple_shooting"
         z, v, d = ca.SX.sym("z", NZ), ca.SX.sym("v", NV), ca.SX.sym("d", 3)
         self.step_fn = ca.Function("step", [z, v, d], [self._step(z, v, d)])
@@ -132,24 +161,27 @@ class NmpcProblem:
                 x = x + h * dynamics(x, u, self.model, d)
         return ca.vertcat(x, u)
 
-    def _stage_terms(self, ca, z, v, z_next, uref, p_obs, active):
-        """Residuals (for the least-squares cost), linear cost and constraints of one stage."""
+    def _stage_terms(self, ca, z, v, z_next, uref, p_obs, active, extra):
+        """Residuals (for the least-squares cost), linear cost and constraints of one stage;
+        ``p_obs``: the K obstacles' positions at the stage's end (K x 3)."""
         c = self.cfg
         u, s = v[0:NU], v[NU]
         sq = lambda w: ca.DM(np.sqrt(np.asarray(w)))  # noqa: E731
         res = [sq(c.Q_du) * (u - z[NX:NZ]), sq(c.Q_u) * (u - uref), ca.sqrt(c.slack_l2) * s]
-        d = p_obs - z_next[0:3]
-        h = active * ((c.r_s + c.r_d) ** 2 - ca.dot(d, d)) - s
-        g = ca.vertcat(h, u[1] - z[NX + 1], u[2] - z[NX + 2])
+        h = []
+        for i in range(self.K):
+            d = p_obs[i, :].T - z_next[0:3]
+            h.append(active[i] * ((c.r_s + c.r_d + extra[i]) ** 2 - ca.dot(d, d)) - s)
+        g = ca.vertcat(*h, u[1] - z[NX + 1], u[2] - z[NX + 2])
         return res, c.slack_l1 * s, g
 
     def _build(self, ca):
         c, N = self.cfg, self.N
         P = ca.SX.sym("p", self.np_)
-        x0, u_prev, xref, uref, pobs, active, dist = self.unpack_params_sym(P)
+        x0, u_prev, xref, uref, pobs, active, extra, dist = self.unpack_params_sym(P)
         sq_x = ca.DM(np.sqrt(np.asarray(c.Q_x)))
-        g_lo_stage = [-np.inf, -c.dphi_max, -c.dtheta_max]
-        g_hi_stage = [0.0, c.dphi_max, c.dtheta_max]
+        g_lo_stage = [-np.inf] * self.K + [-c.dphi_max, -c.dtheta_max]
+        g_hi_stage = [0.0] * self.K + [c.dphi_max, c.dtheta_max]
         w, res, lin, g, lbg, ubg = [], [], 0, [], [], []
         z = ca.vertcat(x0, u_prev)
         if self.ms:
@@ -161,7 +193,8 @@ class NmpcProblem:
             w.append(vk)
             z_next_pred = self.step_fn(z, vk, dist)
             # (x^d_0 - x_0) is constant (x_0 is given) and omitted
-            r_k, l_k, g_k = self._stage_terms(ca, z, vk, z_next_pred, uref[k, :].T, pobs[k + 1, :].T, active)
+            p_k = ca.vertcat(*[pobs[i][k + 1, :] for i in range(self.K)])
+            r_k, l_k, g_k = self._stage_terms(ca, z, vk, z_next_pred, uref[k, :].T, p_k, active, extra)
             if self.ms:
                 z_next = ca.SX.sym("z%d" % (k + 1), NZ)
                 w.append(z_next)
@@ -185,28 +218,45 @@ class NmpcProblem:
         self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
         self.nw = self.w.shape[0]
         self.stage = NZ + NV if self.ms else NV             # decision variables per stage
-        self.stage_g = NZ + NG_STAGE if self.ms else NG_STAGE  # constraints per stage
+        ng_stage = self.K + NG_RATE
+        self.stage_g = NZ + ng_stage if self.ms else ng_stage  # constraints per stage
+        off = NZ if self.ms else 0
+        # the sphere rows of every stage (stage-major): freed per solve where a slot is empty
+        self.sphere_rows = (np.arange(N)[:, None] * self.stage_g + off + np.arange(self.K)[None, :]).reshape(-1)
         self._lbw, self._ubw = self._bound_templates()
 
     def unpack_params_sym(self, P):
-        N = self.N
+        """(x0, u_prev, x^d, u^r, [K obstacle paths], active (K), r_extra (K), d) of the symbolic P."""
+        N, K = self.N, self.K
         i = 0
         out = []
-        for rows, cols in ((1, NX), (1, NU), (N + 1, NX), (N, NU), (N + 1, 3), (1, 1), (1, 3)):
+        for rows, cols in ((1, NX), (1, NU), (N + 1, NX), (N, NU)) + ((N + 1, 3),) * K + ((1, K), (1, K), (1, 3)):
             n = rows * cols
             blk = P[i:i + n]
             out.append(blk if rows == 1 else blk.reshape((cols, rows)).T)
             i += n
-        return out
+        return out[:4] + [out[4:4 + K]] + out[4 + K:]
 
     # -- numeric packing -----------------------------------------------------------------------
-    def pack_params(self, x0, u_prev, x_ref, u_ref, obs_path, obs_active, d=None):
-        """One parameter vector; row-major blocks (CasADi reshapes column-major: see above)."""
-        N = self.N
+    def pack_params(self, x0, u_prev, x_ref, u_ref, obs_paths, obs_active, d=None, obs_extra=None):
+        """One parameter vector; row-major blocks (CasADi reshapes column-major: see above).
+        ``obs_paths`` (K, N+1, 3), ``obs_active`` (K,), ``obs_extra`` (K,) (None: 0); fewer
+        slots (one path (N+1, 3) and a bool, say) fill the first ones, the rest are inactive."""
+        N, K = self.N, self.K
+        paths = np.full((K, N + 1, 3), FAR_AWAY)
+        given = np.asarray(obs_paths, float).reshape(-1, N + 1, 3)
+        paths[:len(given)] = given
+        active = np.zeros(K)
+        act = np.asarray(obs_active, dtype=float).reshape(-1)
+        active[:len(act)] = act > 0.5
+        extra = np.zeros(K)
+        if obs_extra is not None:
+            ex = np.asarray(obs_extra, float).reshape(-1)
+            extra[:len(ex)] = ex
         parts = [np.asarray(x0, float).reshape(NX), np.asarray(u_prev, float).reshape(NU),
                  np.asarray(x_ref, float).reshape(N + 1, NX).reshape(-1),
                  np.asarray(u_ref, float).reshape(N, NU).reshape(-1),
-                 np.asarray(obs_path, float).reshape(N + 1, 3).reshape(-1), [1.0 if obs_active else 0.0],
+                 paths.reshape(-1), active, extra,
                  np.zeros(3) if d is None else np.asarray(d, float).reshape(3)]
         return np.concatenate(parts)
 
@@ -226,12 +276,32 @@ class NmpcProblem:
             lo[i + NU] = 0.0
         return lo, hi
 
-    def obstacle_from_params(self, p):
-        """(obstacle path (N+1, 3), active) as packed by :meth:`pack_params`."""
-        N = self.N
+    def obstacles_from_params(self, p):
+        """(paths (K, N+1, 3), active (K,) bool, r_extra (K,)) as packed by :meth:`pack_params`."""
+        N, K = self.N, self.K
         i = NX + NU + (N + 1) * NX + N * NU
-        j = i + (N + 1) * 3
-        return np.asarray(p[i:j]).reshape(N + 1, 3), bool(p[j] > 0.5)
+        j = i + K * (N + 1) * 3
+        return np.asarray(p[i:j]).reshape(K, N + 1, 3), np.asarray(p[j:j + K]) > 0.5, np.asarray(p[j + K:j + 2 * K])
+
+    def obstacle_from_params(self, p):
+        """(path (N+1, 3), active) of the first slot (a one-obstacle OCP's view, acados_anchor's)."""
+        paths, active, _ = self.obstacles_from_params(p)
+        return paths[0], bool(active[0])
+
+    def radii(self, extra):
+        """The spheres' radii r_s + r_d + r_extra (K,) [m]."""
+        return self.cfg.r_s + self.cfg.r_d + np.asarray(extra, dtype=float)
+
+    def constraint_bounds(self, p):
+        """(lbg, ubg) for the parameters ``p``: the sphere rows of inactive slots have no upper
+        bound, so they leave the problem (an interior point method then carries them as free
+        rows; HPIPM masks them, solvers.RtiHpipm)."""
+        active = self.obstacles_from_params(p)[1]
+        if np.all(active):
+            return self.lbg, self.ubg
+        ubg = self.ubg.copy()
+        ubg[self.sphere_rows.reshape(self.N, self.K)[:, ~active]] = np.inf
+        return self.lbg, ubg
 
     def bounds(self, x0, u_prev):
         """lbw, ubw: inputs in their bounds, slack >= 0, z_0 = [x0, u_prev] (multiple shooting)."""
@@ -315,10 +385,10 @@ class NmpcProblem:
         return X, U, S
 
 
-def obstacle_clearance(X, obs_path, obs_active, cfg):
-    """(worst penetration of the safety sphere [m] (0: none), smallest distance [m]) over j = 1..N."""
-    if not obs_active:
-        return 0.0, math.inf
-    d = np.linalg.norm(np.asarray(X)[1:, 0:3] - np.asarray(obs_path)[1:], axis=1)
-    return float(max(0.0, cfg.r_s + cfg.r_d - d.min())), float(d.min())
+def obstacle_clearance(X, obs_paths, obs_active, cfg):
+    """(worst penetration of the safety sphere r_s + r_d [m] (0: none), smallest distance [m])
+    over j = 1..N and the active obstacles; one path (N+1, 3) and a bool, or (K, N+1, 3), (K,)."""
+    paths = np.asarray(obs_paths, dtype=float).reshape(-1, cfg.horizon + 1, 3)
+    active = np.asarray(obs_active, dtype=bool).reshape(-1)
+    return sphere_clearance(X, paths, active, np.full(len(active), cfg.r_s + cfg.r_d))
 

@@ -31,9 +31,10 @@ INPUT_REFERENCES = ("hover", "feedforward")
 SOLVERS = ("rti_hpipm", "ipopt", "panoc")                      # paced5g_control.solvers.SOLVERS
 PREDICTORS = ("none", "paper", "rollout")                     # paced5g_control.predictor.PREDICTORS
 PAPER_POSITION_VELOCITY = ("old", "new", "mean")              # predictor.PaperPredictor
-OBSTACLE_MODELS = ("ballistic", "euler")                      # predictor.OBSTACLE_MODELS
+OBSTACLE_MODELS = ("kalman", "ballistic", "euler")            # obstacle_tracker (kalman), predictor.OBSTACLE_MODELS
 DELAY_METHODS = ("cumulative", "ewma", "window")              # delay_estimator
 SHAPES = ("circle", "fast_circle", "hover", "figure_eight", "waypoints")  # trajectory.make_shape
+MAX_OBSTACLES = 16   # upper bound of nmpc.max_obstacles: each slot is a constraint row per stage
 
 
 def _one_of(section, key, value, allowed):
@@ -118,11 +119,14 @@ class NmpcConfig(Params):
     slack_l1: float = 2.0e3                # exact penalty on the sphere violation [1/m^2]
     slack_l2: float = 1.0e3                # its quadratic part [1/m^4]
     obstacle_gravity: float = 9.81         # the obstacle falls freely [m/s^2]
+    max_obstacles: int = 3                 # K: obstacle slots in the solver (sizes its structures)
 
     def check(self):
         s = self.SECTION
         if self.horizon < 1 or self.integrator_steps < 1 or not self.Ts > 0:
             raise ValueError("%s: horizon, integrator_steps and Ts must be positive" % s)
+        if not 1 <= self.max_obstacles <= MAX_OBSTACLES:
+            raise ValueError("%s.max_obstacles must be in 1..%d, got %r" % (s, MAX_OBSTACLES, self.max_obstacles))
         _one_of(s, "integrator", self.integrator, INTEGRATORS)
         _one_of(s, "transcription", self.transcription, TRANSCRIPTIONS)
         _one_of(s, "input_reference", self.input_reference, INPUT_REFERENCES)
@@ -255,10 +259,15 @@ class MpcConfig(Params):
     state_max_age: float = 0.25      # a prediction made longer ago than this is stale [s]
     reference_max_age: float = 1.0   # an older reference is stale: its end point is held [s]
     obstacle_max_age: float = 0.25   # an older obstacle prediction counts as no obstacle [s]
+    obstacle_k_sigma: float = 2.0    # r_extra = k_sigma (sigma_p + sigma_v t_c), t_c the closest approach [-]
+    obstacle_margin_max: float = 0.1  # r_extra is capped at this [m]
     uplink_delay: float = -1.0       # d_up for the alignment [s]; < 0: auto (see mpc_core)
     max_clock_offset: float = 0.5    # auto d_up is trusted up to this [s]
     max_extrapolation: float = 0.5   # beyond the reference's ends, extrapolate this long [s]
     blind_after: float = 0.5         # a fallback from a solved plan older than this is BLIND [s]
+    yaw_setpoint: float = 0.0        # the yaw held (the model has none: paced5g_control.yaw_hold) [rad, ENU]
+    yaw_gain: float = 1.5            # P gain of the yaw hold: yaw rate per yaw error [1/s] (0: no hold)
+    yaw_rate_max: float = 3.490659   # yaw hold's rate clamp [rad/s] (200 deg/s, the driver's range)
     reference_future_tolerance: float = 0.5  # a reference stamped this far after its arrival is refused [s]
     state_future_tolerance: float = 0.1      # a prediction made (edge clock) this far after its arrival is refused [s]
     resync_after: float = 0.2        # an input stream refused (time) this long: its newest valid input is accepted [s]
@@ -270,10 +279,15 @@ class MpcConfig(Params):
         s = self.SECTION
         _positive(s, self, ("time_budget", "state_max_age", "blind_after", "resync_after", "abandon_after"))
         _positive(s, self, ("wait_for_state", "reference_max_age", "obstacle_max_age", "max_clock_offset",
+                            "obstacle_k_sigma", "obstacle_margin_max",
                             "max_extrapolation", "service_wait", "reference_future_tolerance",
                             "state_future_tolerance"), strict=False)
         if not self.service:
             raise ValueError("%s.service must name the optimizer's service" % s)
+        if not (-math.pi <= self.yaw_setpoint <= math.pi and 0.0 <= self.yaw_gain < math.inf
+                and 0.0 < self.yaw_rate_max <= math.radians(200.0) + 1e-6):
+            raise ValueError("%s: need yaw_setpoint in [-pi, pi] rad, yaw_gain >= 0, 0 < yaw_rate_max <= 200 deg/s "
+                             "(%r, %r, %r)" % (s, self.yaw_setpoint, self.yaw_gain, self.yaw_rate_max))
         if not self.abandon_after >= self.time_budget:
             raise ValueError("%s.abandon_after (%g s) must be >= time_budget (%g s)"
                              % (s, self.abandon_after, self.time_budget))
@@ -384,6 +398,42 @@ class OdometryLimits(Params):
 
 
 @dataclass
+class ObstacleConfig(Params):
+    """The obstacle tracker (paced5g_control.obstacle_tracker): ``state_estimator/obstacles``.
+
+    One ballistic Kalman filter per ball on its position samples; noise as the sim's mocap
+    (paced5g_sim mocap.py: 0.3 mm) with a margin. SI units, world frame (Z up)."""
+
+    SECTION = "state_estimator.obstacles"
+
+    max_tracks: int = 6              # balls tracked at once; a sample of one more is dropped (counted)
+    measurement_noise: float = 0.0005  # std of each measured position coordinate [m]
+    stamp_noise: float = 0.0005      # std of a sample's stamp against its capture time [s] (x the speed: noise)
+    acceleration_noise: float = 0.1  # white acceleration the model misses (drag, spin) [m/s^2/sqrt(s)]
+    initial_velocity_sigma: float = 10.0  # std of v when a track starts from one position [m/s]
+    activation_sigma: float = 0.02   # active only while the predicted position's sigma is below this [m]
+    gate: float = 5.0                # samples this many sigmas off the prediction (sqrt NIS, 3 dof) are gated
+    gate_resync: int = 3             # ... this many in a row: a bounce ends the track, else it restarts from them
+    bounce_speed: float = 1.0        # a velocity component reversed by more than this is a bounce [m/s]
+    floor: float = 0.0               # floor height [m]
+    radius: float = 0.05             # ball radius: centre below floor + radius is floor contact [m]
+    volume_min: tuple = (-10.0, -10.0, -1.0)  # tracking volume, lower corner [m]; outside: the track ends
+    volume_max: tuple = (10.0, 10.0, 10.0)    # ... upper corner [m]
+    drag: float = 0.0                # quadratic drag k in a = g - k |v| v [1/m] (0: off, the paper's free fall)
+    drag_max_step: float = 0.01      # with drag: integration step of the EKF's prediction [s]
+
+    def check(self):
+        s = self.SECTION
+        _positive(s, self, ("max_tracks", "measurement_noise", "initial_velocity_sigma", "activation_sigma",
+                            "gate", "gate_resync", "bounce_speed", "drag_max_step"))
+        _positive(s, self, ("acceleration_noise", "stamp_noise", "radius", "drag"), strict=False)
+        if not all(lo < hi for lo, hi in zip(self.volume_min, self.volume_max)) or len(self.volume_min) != 3 \
+                or len(self.volume_max) != 3:
+            raise ValueError("%s: volume_min must be below volume_max on all 3 axes, got %r, %r"
+                             % (s, self.volume_min, self.volume_max))
+
+
+@dataclass
 class EstimatorConfig(Params):
     """The state estimator pod (paced5g_control.estimation_core), ``state_estimator``."""
 
@@ -393,7 +443,7 @@ class EstimatorConfig(Params):
     predictor: str = "rollout"       # rollout | paper | none
     paper_position_velocity: str = "old"  # eq. 11 velocity of the paper predictor: old | new | mean
     rollout_max_step: float = 0.02   # RK4 step of the rollout [s]
-    obstacle_model: str = "ballistic"  # ballistic (exact free fall) | euler (the paper's eq. 15)
+    obstacle_model: str = "kalman"   # kalman (obstacle_tracker) | ballistic (exact free fall) | euler (eq. 15), from the odometry
     obstacle_max_age: float = 0.5    # obstacle odometry older than this is treated as absent [s]
     obstacle_keepalive: float = 0.1  # an absent obstacle's unchanged prediction is published this often [s]
     max_tau: float = 0.5             # predictions never reach further than this [s]
@@ -403,6 +453,7 @@ class EstimatorConfig(Params):
     limits: OdometryLimits = field(default_factory=OdometryLimits)
     delay: DelayConfig = field(default_factory=DelayConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
     # read by the node only (nodes/state_estimator), not by the core [s]; 0: off
     log_period: float = 10.0
     diagnostics_period: float = 1.0
@@ -418,6 +469,7 @@ class EstimatorConfig(Params):
         self.limits.check()
         self.delay.check()
         self.disturbance.check()
+        self.obstacles.check()
 
 
 # --------------------------------------------------------------------------------------------

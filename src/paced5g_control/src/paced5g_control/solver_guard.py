@@ -8,6 +8,11 @@ the cause. The optimizer holds no plan and sends no fallback: the MPC pod keeps 
 plan and falls back (contract.fallback_command) for these answers exactly as for a timeout or
 a stale state, so that there is one fallback, kept by the one side that sees every step.
 Every cause is counted.
+
+Obstacles come as rows [p (3), v (3), r_extra] (at most ``max_obstacles``, in the MPC's order of
+priority): a row that is not finite is dropped (``invalid_obstacle``), a negative margin is
+taken as 0 (``invalid_obstacle_margin``), rows beyond K are dropped (``obstacles_over_capacity``);
+a malformed obstacle never costs the solve of the others, and never a NaN in the solver.
 """
 from collections import OrderedDict
 
@@ -15,7 +20,7 @@ import numpy as np
 
 from paced5g_control.contract import MpcResult, clip_command
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import FAR_AWAY, obstacle_clearance, obstacle_path, reference_states
+from paced5g_control.nmpc import obstacle_clearance, obstacle_paths, reference_states
 from paced5g_control.solvers import DEFAULT_SOLVER, make_solver
 
 BOUND_TOL = 1e-5   # solver results this close to a bound are clipped onto it, farther is a failure
@@ -26,7 +31,8 @@ class NmpcOptimizer:
 
     COUNTERS = ("requests", "optimal", "uncompensated", "unsolved", "solver_failure", "solver_non_finite",
                 "solver_out_of_bounds", "solver_exception", "invalid_state", "invalid_reference",
-                "invalid_obstacle", "obstacle_inactive", "over_budget", "invalid_disturbance")
+                "invalid_obstacle", "obstacle_inactive", "over_budget", "invalid_disturbance",
+                "invalid_obstacle_margin", "obstacles_over_capacity")
 
     def __init__(self, cfg, model, solver=DEFAULT_SOLVER, options=None, cache=None, backend=None):
         """``backend``: an object with solvers.Backend's interface (``problem``, ``solve``,
@@ -45,8 +51,8 @@ class NmpcOptimizer:
         self.backend.reset()
         self.counters = OrderedDict((k, 0) for k in self.COUNTERS)
 
-    def _count(self, key):
-        self.counters[key] = self.counters.get(key, 0) + 1
+    def _count(self, key, n=1):
+        self.counters[key] = self.counters.get(key, 0) + n
 
     def _u_prev(self, u_prev, d=None):
         if u_prev is None or len(u_prev) != NU or not np.all(np.isfinite(u_prev)):
@@ -76,16 +82,26 @@ class NmpcOptimizer:
             return np.zeros(3)
         return d
 
-    def _obstacle(self, req):
-        if not req.obstacle_active:
+    def _obstacles(self, req):
+        """(paths (K, N+1, 3), active (K,), r_extra (K,)) of the request's valid rows."""
+        rows = np.zeros((0, 7)) if req.obstacles is None else np.asarray(req.obstacles, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != 7:
+            self._count("invalid_obstacle")          # not whole rows: nothing of it can be trusted
+            rows = np.zeros((0, 7))
+        finite = np.all(np.isfinite(rows), axis=1)
+        if not np.all(finite):
+            self._count("invalid_obstacle", int(np.sum(~finite)))
+            rows = rows[finite]
+        if np.any(rows[:, 6] < 0):
+            self._count("invalid_obstacle_margin", int(np.sum(rows[:, 6] < 0)))
+            rows = rows.copy()
+            rows[:, 6] = np.maximum(rows[:, 6], 0.0)
+        K = self.cfg.max_obstacles
+        if len(rows) > K:
+            self._count("obstacles_over_capacity", len(rows) - K)
+        if not len(rows):
             self._count("obstacle_inactive")
-            return np.full((self.cfg.horizon + 1, 3), FAR_AWAY), False
-        p, v = req.obstacle_pos, req.obstacle_vel
-        ok = p is not None and v is not None and np.all(np.isfinite(p)) and np.all(np.isfinite(v))
-        if not ok:
-            self._count("invalid_obstacle")
-            return np.full((self.cfg.horizon + 1, 3), FAR_AWAY), False
-        return obstacle_path(p, v, self.cfg), True
+        return obstacle_paths(rows[:K], self.cfg)
 
     def solve(self, req):
         """An MpcResult: solved with a safe ``u``, or not solved with the reason."""
@@ -95,10 +111,10 @@ class NmpcOptimizer:
         reason = self._validate(req)
         if reason:
             return self._unsolved(reason, "invalid_request")
-        obs, active = self._obstacle(req)
+        obs, active, extra = self._obstacles(req)
         x_ref, u_ref = reference_states(req.ref_pos, req.ref_vel, req.ref_acc, self.model, self.cfg, d)
         x0 = np.asarray(req.x0, dtype=float).reshape(NX)
-        params = self.problem.pack_params(x0, u_prev, x_ref, u_ref, obs, active, d)
+        params = self.problem.pack_params(x0, u_prev, x_ref, u_ref, obs, active, d, extra)
         try:
             out = self.backend.solve(x0, u_prev, params)
         except Exception as e:  # noqa: BLE001 - a solver must never take the pod down

@@ -26,7 +26,7 @@ import numpy as np
 
 from paced5g_control.hpipm_ocp import BIG, OcpQp, StageLayout
 from paced5g_control.model import NU, NX
-from paced5g_control.nmpc import NV, NZ, NmpcProblem
+from paced5g_control.nmpc import NV, NZ, NmpcProblem, sphere_clearance
 from paced5g_control.params import SOLVER_OPTIONS, NmpcConfig, typed
 from paced5g_control.solver_cache import NativeFunction, SolverCache
 
@@ -70,7 +70,7 @@ class Backend:
         model parameter, the options that enter the generated code. Run-time solver settings
         (tolerances, iteration limits) are left out: changing them needs no recompilation."""
         return {"solver": self.name, "nmpc": self.cfg.to_dict(), "model": vars(self.model),
-                "options": self.codegen_options(), "formulation": 2}   # 2: the bias d in the parameters
+                "options": self.codegen_options(), "formulation": 3}   # 2: the bias d; 3: K obstacles
 
     def codegen_options(self):
         """The effective values of the options that enter the generated code."""
@@ -152,6 +152,7 @@ class RtiHpipm(Backend):
                  "res_d_max": 1e-6, "res_m_max": 1e-6, "pred_corr": 1}
         hpipm.update(self.opts.hpipm)
         self._qp = OcpQp(self.stages.layout, hpipm, self.stages.masks)
+        self._active = np.ones(pr.K, bool)    # the slots whose sphere rows are in the IPM now
         self._w_in, self._p_in, self._f_out = np.zeros(pr.nw), np.zeros(pr.np_), np.zeros(1)
         self._step_io = [np.zeros(z.shape[0]), np.zeros(v.shape[0]), np.zeros(3), np.zeros(z.shape[0])]
         if self.codegen:
@@ -194,13 +195,25 @@ class RtiHpipm(Backend):
         return out.copy()
 
     def _penetration(self, w, params):
-        """Worst penetration of the safety sphere [m] along the iterate's path (0 without a ball)."""
-        path, active = self.problem.obstacle_from_params(params)
-        if not active:
+        """Worst penetration of the obstacles' spheres [m] along the iterate's path (0 without one)."""
+        pr = self.problem
+        paths, active, extra = pr.obstacles_from_params(params)
+        if not np.any(active):
             return 0.0
-        Z, _, _ = self.problem.split(w)
-        d = np.linalg.norm(Z[1:, 0:3] - path[1:], axis=1)
-        return max(0.0, self.cfg.r_s + self.cfg.r_d - float(d.min()))
+        Z, _, _ = pr.split(w)
+        return sphere_clearance(Z, paths, active, pr.radii(extra))[0]
+
+    def _mask_slots(self, active):
+        """Only the occupied slots' sphere rows in the IPM: an empty slot's rows are masked out
+        (HPIPM then leaves them out of every iteration and of its duality measure), so K slots
+        with one obstacle solve the one-obstacle QP. Re-set only when the occupancy changes."""
+        if np.array_equal(active, self._active):
+            return
+        st = self.stages
+        ug = st.masks["ug"].reshape(self.problem.N, st.ngs).copy()
+        ug[:, :self.problem.K] = active[None, :]
+        self._qp.set_mask("ug", ug.reshape(-1))
+        self._active = active.copy()
 
     def _solve(self, w0, params, lbw, ubw):
         """Gauss-Newton steps from w0. The bounds are the problem's own (constant for the inputs
@@ -208,6 +221,7 @@ class RtiHpipm(Backend):
         w, qp, st = self._w_in, self._qp, self.stages
         w[:] = w0
         self._p_in[:] = params
+        self._mask_slots(self.problem.obstacles_from_params(params)[1])
         status, success, cost = "not_run", False, math.nan
         done = 0
         for it in range(self.iterations + self.extra_iterations):
@@ -237,7 +251,7 @@ def ca_dm(expr):
 class QpStages:
     """The multiple-shooting QP's stage structure, for HPIPM: stage k's inputs are v_k = [u_k,
     s_k], its states z_k (none at k = 0: z_0 is fixed and eliminated), its general constraints
-    the three stage rows (sphere, roll rate, pitch rate), its dynamics the gap rows. Checks that
+    the stage rows (K spheres, roll rate, pitch rate), its dynamics the gap rows. Checks that
     the Hessian and the Jacobian have exactly that structure (no coupling across stages) and
     builds the symbolic data vector in :class:`hpipm_ocp.StageLayout`'s order."""
 
@@ -350,7 +364,8 @@ class _Nlpsol(Backend):
 
     def _solve(self, w0, params, lbw, ubw):
         pr = self.problem
-        args = {"x0": w0, "p": params, "lbx": lbw, "ubx": ubw, "lbg": pr.lbg, "ubg": pr.ubg}
+        lbg, ubg = pr.constraint_bounds(params)      # an empty slot's sphere rows have no bound
+        args = {"x0": w0, "p": params, "lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
         if self._lam_g is not None:
             args["lam_g0"] = self._lam_g
             args["lam_x0"] = self._lam_x

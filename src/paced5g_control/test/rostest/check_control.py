@@ -19,9 +19,9 @@ import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 
 from paced5g_control.params import NmpcConfig
+from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon, SimGroundTruth
 from paced5g_msgs.ros_diagnostics import TOPIC as DIAGNOSTICS
 from paced5g_msgs.ros_diagnostics import status_values
-from paced5g_msgs.msg import ControlStamped, MpcDiagnostics, ReferenceHorizon, SimGroundTruth
 
 RUN = 14.0          # seconds of flight after the first command
 TIMEOUT = 150.0     # a first start may compile the solver (~15 s) while the mpc waits for it

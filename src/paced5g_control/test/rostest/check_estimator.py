@@ -5,8 +5,8 @@ It publishes ``cmd_stamped`` at 30 Hz (hover commands), loops each one back on `
 ``~delay`` seconds (edge clock; every OUTLIER_EVERY-th one OUTLIER_EXTRA later, which the
 estimator's outlier gate must reject), and publishes ``uav/odometry`` at 100 Hz for a drone flying at a
 constant velocity (every 25th odometry is NaN, one is stamped 100 s ahead, one is at 1e6 m) and
-``obstacle/odometry`` for a free-falling obstacle that turns inactive after
-``~obstacle_active_for`` seconds. The drone's clock runs CLOCK_OFFSET behind the edge's: the
+``obstacle/odometry`` for a free-falling obstacle (child_frame_id unset: ball 0) that turns
+inactive after ``~obstacle_active_for`` seconds. The drone's clock runs CLOCK_OFFSET behind the edge's: the
 odometry is stamped with it and each loop-back carries the drone's time of receipt
 (``onboard_stamp``, half the delay after the stamp), so the estimator must learn the offset.
 
@@ -17,8 +17,8 @@ when it compared with the scripted delay). A long stall may even look like a cha
 to the change detector (six slow loop-backs in a row): the pair where ``changes`` rose restarts
 the mean, and eq. 5 is checked from there.
 
-The obstacle is published with every UAV prediction while active, and while absent only when it
-became absent and then every ``obstacle_keepalive``. With ``~trace_dir`` (the PACED5G_TRACE the
+The obstacles (PredictedObstacles) are published with every UAV prediction while a track lives, and
+with none only when that became so and then every ``obstacle_keepalive``. With ``~trace_dir`` (the PACED5G_TRACE the
 launch file gives the estimator), its timing marks are checked: ``odom_cb``, ``predicted`` and
 ``published`` in that order for the predictions received, keyed by their measurement_stamp.
 
@@ -39,7 +39,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 
 from paced5g_msgs import trace
-from paced5g_msgs.msg import ControlStamped, DelayEstimate, PredictedState
+from paced5g_msgs.msg import ControlStamped, DelayEstimate, PredictedObstacles, PredictedState
 
 V = (0.5, -0.25, 0.0)      # UAV velocity [m/s]
 OB_P, OB_V = (1.0, 0.0, 1.0), (-2.0, 0.0, 3.0)
@@ -144,7 +144,7 @@ class EstimatorTest(unittest.TestCase):
         self.uav, self.obstacle, self.delays, self.diags = [], [], [], []
         subs = [rospy.Subscriber(topic, cls, self._store, callback_args=store, tcp_nodelay=True)
                 for topic, cls, store in (("uav/predicted_state", PredictedState, self.uav),
-                                          ("obstacle/predicted_state", PredictedState, self.obstacle),
+                                          ("obstacles/predicted_state", PredictedObstacles, self.obstacle),
                                           ("delay", DelayEstimate, self.delays),
                                           ("diagnostics", DiagnosticArray, self.diags))]
         self.source = Source(self.delay, 3.0, float(model["mass"]) * float(model["gravity"]))
@@ -171,7 +171,7 @@ class EstimatorTest(unittest.TestCase):
     def test_estimator(self):
         # 4 s of traffic: ~120 loop-backs, ~380 valid odometry, obstacle inactive for the last second
         self._wait(lambda: len(self.delays) >= 110 and len(self.uav) >= 350
-                   and any(not o.active for o in self.obstacle[-20:]), "delay and predictions")
+                   and any(not m.obstacles for m in self.obstacle[-20:]), "delay and predictions")
         # the diagnostics come at 1 Hz: wait for one that has seen the obstacle go inactive
         self._wait(lambda: int(self._diag().get("obstacle_inactive", 0)) > 0, "diagnostics")
         with self.cond:
@@ -279,11 +279,12 @@ class EstimatorTest(unittest.TestCase):
                 self.assertEqual((m.predictor, m.tau, m.last_cmd_seq), ("none", 0.0, 0))
                 self.assertEqual(list(p), p_meas)
 
-        active = [o for o in obstacle if o.active][len(obstacle) // 4:]
+        active = [o.state for m in obstacle for o in m.obstacles if o.state.active]
+        active = active[len(active) // 4:]
         self.assertGreater(len(active), 50)
         for o in active:
             tau = o.tau
-            self.assertEqual(o.predictor, "ballistic" if self.compensation else "none")
+            self.assertEqual(o.predictor, "kalman" if self.compensation else "none")
             # the obstacle's ground truth at measurement_stamp + tau (free fall, thrown every 0.5 s)
             t = o.measurement_stamp.to_sec() - CLOCK_OFFSET + 0.02 - self.source.t0
             tf = t % 0.5
@@ -297,9 +298,9 @@ class EstimatorTest(unittest.TestCase):
         self._check_trace(uav)
 
     def _check_obstacle_cadence(self, obstacle):
-        """Active: every UAV prediction (~100 Hz); absent: at once, then every keep-alive."""
+        """A live track: every UAV prediction (~100 Hz); none: at once (its end), then every keep-alive."""
         keepalive = float(rospy.get_param("state_estimator/obstacle_keepalive"))
-        made = [(o.header.stamp.to_sec(), o.active) for o in obstacle]
+        made = [(m.header.stamp.to_sec(), any(o.track != "ended" for o in m.obstacles)) for m in obstacle]
         last_active = max(i for i, (_, a) in enumerate(made) if a)
         absent = [t for t, a in made[last_active + 1:]]
         self.assertGreaterEqual(len(absent), 3)

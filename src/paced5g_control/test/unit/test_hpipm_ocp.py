@@ -54,11 +54,12 @@ def test_every_mode_solves_to_the_same_step():
     b, w0, p, lbw, ubw, dw_ref = linearisation()
     b._w_in[:], b._p_in[:] = w0, p
     b._eval_qp()
-    st = b.stages
+    b._mask_slots(b.problem.obstacles_from_params(p)[1])   # the empty obstacle slots out, as _solve does
+    st, masks = b.stages, b._qp.masks
     errs = {}
     for mode, pc in (("speed", 0), ("speed", 1), ("balance", 1), ("robust", 1), ("speed_abs", 0)):
         q = OcpQp(st.layout, {"mode": mode, "pred_corr": pc, "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-6,
-                              "res_d_max": 1e-6, "res_m_max": 1e-6}, st.masks)
+                              "res_d_max": 1e-6, "res_m_max": 1e-6}, masks)
         q.data[:] = b._qp.data
         code, _ = q.solve()
         dw = np.zeros_like(w0)

@@ -90,7 +90,7 @@ def test_request_carries_the_reference_aligned_with_the_state():
     assert req.ref_pos.shape == (NMPC.horizon + 1, 3)
     for j in (0, 7, 20):
         np.testing.assert_allclose(req.ref_pos[j], SHAPE(t_x + j * TS)[0], atol=1e-7)
-    assert req.compensated and not req.obstacle_active and req.seq == 1
+    assert req.compensated and req.obstacles is None and req.seq == 1
 
 
 def test_nothing_is_sent_before_a_state_and_a_first_optimal_command():
@@ -202,15 +202,16 @@ def test_obstacle_inactive_stale_or_valid():
     ob = StateInput(np.array([1.0, 0.0, 0.8, -1.0, 0.0, 2.0]), 0.07, 0.97, 1.0, 1.0, True, "ballistic")
     assert c.on_obstacle(ob)
     req, _ = c.prepare(1.01)
-    assert req.obstacle_active and np.allclose(req.obstacle_vel, [-1, 0, 2])
+    assert req.obstacles.shape == (1, 7) and np.allclose(req.obstacles[0, 3:6], [-1, 0, 2])
+    assert req.obstacles[0, 6] == 0.0                        # a single-obstacle input carries no uncertainty
     req, _ = c.prepare(1.0 + 0.26)
     assert req is None                                       # (the UAV state is stale as well)
     c.on_state(state(1.3))
     req, _ = c.prepare(1.31)
-    assert not req.obstacle_active and c.counters["obstacle_stale"] == 1
+    assert req.obstacles is None and c.counters["obstacle_stale"] == 1
     assert c.on_obstacle(ob._replace(made_at=1.3, active=False))
     req, _ = c.prepare(1.31)
-    assert not req.obstacle_active and c.counters["obstacle_absent"] == 1
+    assert req.obstacles is None and c.counters["obstacle_absent"] == 1
     assert not c.on_obstacle(ob._replace(made_at=1.35, x=np.full(6, np.nan)))
     assert c.counters["obstacle_invalid"] == 1
 

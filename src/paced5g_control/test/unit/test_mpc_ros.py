@@ -44,17 +44,16 @@ def test_request_and_response_survive_the_wire():
     core.on_obstacle(ob)
     req, info = core.prepare(100.02)
     msg = mpc_ros.request_to_msg(req, 100.02)
-    assert len(msg.reference) == 9 * (NMPC.horizon + 1) and len(msg.x0) == 8 and len(msg.obstacle) == 6
+    assert len(msg.reference) == 9 * (NMPC.horizon + 1) and len(msg.x0) == 8 and len(msg.obstacles) == 7
     back = _wire(msg)
     r2 = mpc_ros.request_from_msg(back)
     np.testing.assert_allclose(r2.x0, req.x0)
     np.testing.assert_allclose(r2.ref_pos, req.ref_pos)
     np.testing.assert_allclose(r2.ref_vel, req.ref_vel)
     np.testing.assert_allclose(r2.ref_acc, req.ref_acc)
-    np.testing.assert_allclose(r2.obstacle_pos, req.obstacle_pos)
-    np.testing.assert_allclose(r2.obstacle_vel, req.obstacle_vel)
+    np.testing.assert_array_equal(r2.obstacles, req.obstacles)
     np.testing.assert_allclose(r2.u_prev if r2.u_prev is not None else [], req.u_prev if req.u_prev is not None else [])
-    assert r2.obstacle_active and r2.compensated and r2.seq == req.seq
+    assert r2.compensated and r2.seq == req.seq
     assert r2.time_budget == pytest.approx(req.time_budget)
     assert back.header.stamp.to_sec() == pytest.approx(100.02, abs=1e-6)
 
@@ -94,20 +93,20 @@ def test_malformed_request_arrays_are_rejected_by_the_optimizer():
 
     m = SolveMpcRequest()                    # empty x0 and reference
     req = mpc_ros.request_from_msg(m)
-    assert np.all(np.isnan(req.x0)) and not req.obstacle_active
+    assert np.all(np.isnan(req.x0)) and req.obstacles is None
     res = NmpcOptimizer(NMPC, MODEL).solve(req)
     assert not res.solved and res.reason == "invalid_state"
     m.x0 = [0.0] * 8
     m.reference = [0.0] * (9 * NMPC.horizon + 4)       # not whole rows
-    m.obstacle_active, m.obstacle = True, [1.0, 2.0]   # too short: an invalid obstacle, counted
+    m.obstacles = [1.0, 2.0]                           # not whole rows of 7: an invalid obstacle, counted
     req = mpc_ros.request_from_msg(m)
-    assert req.obstacle_active and np.all(np.isnan(req.obstacle_pos)) and np.all(np.isnan(req.obstacle_vel))
+    assert req.obstacles.shape == (1, 7) and np.all(np.isnan(req.obstacles))
     opt = NmpcOptimizer(NMPC, MODEL)
     res = opt.solve(req)
     assert not res.solved and res.reason == "invalid_reference"
     m.reference = [0.0] * (9 * (NMPC.horizon + 1))      # whole rows (a reference at the origin)
     opt.solve(mpc_ros.request_from_msg(m))
-    assert opt.counters["invalid_obstacle"] == 1 and opt.counters["obstacle_inactive"] == 0
+    assert opt.counters["invalid_obstacle"] == 1 and opt.counters["obstacle_inactive"] == 1   # solved without it
 
 
 def test_diagnostics_without_an_answer():
@@ -198,7 +197,7 @@ def test_the_request_carries_numpy_arrays_and_the_commands_stamp_to_the_nanoseco
     msg = mpc_ros.request_to_msg(req, stamp)
     assert msg.header.stamp is stamp
     if mpc_ros.NUMPY_WIRE:
-        for f in ("x0", "reference", "obstacle", "u_prev", "disturbance"):
+        for f in ("x0", "reference", "obstacles", "u_prev", "disturbance"):
             assert isinstance(getattr(msg, f), np.ndarray), f
     raw = _bytes(msg)
     plain = SolveMpcRequest().deserialize(raw)         # the same wire format as the plain classes
@@ -214,3 +213,42 @@ def test_the_request_carries_numpy_arrays_and_the_commands_stamp_to_the_nanoseco
     got = mpc_ros.result_from_response(mpc_ros.Response().deserialize(rraw))
     np.testing.assert_array_equal(got.u_plan, res.u_plan)
     assert got.u_plan.shape == (NMPC.horizon, 3)
+
+
+def test_several_obstacles_cross_the_service_and_predicted_obstacles_become_rows():
+    """PredictedObstacles -> the core's set (only state.active ones are candidates) -> the
+    request's M x 7 rows with their margins -> SolveMpc on the wire -> the same rows; the
+    optimizer solves them as they came."""
+    import genpy
+
+    from paced5g_msgs.msg import PredictedObstacle, PredictedObstacles
+
+    msg = PredictedObstacles()
+    msg.header.stamp = genpy.Time.from_sec(100.012)
+    for i, (p, v, active) in enumerate((((1.0, 1.0, 0.6), (-2.0, 0.0, 3.0), True),
+                                        ((0.0, 2.0, 0.5), (0.0, -2.0, 3.0), True),
+                                        ((5.0, 5.0, 1.0), (0.0, 0.0, 0.0), False))):
+        o = PredictedObstacle()
+        o.id, o.position_sigma, o.velocity_sigma, o.track = 10 + i, 0.004, 0.03, "confirmed" if active else "ended"
+        o.state.position.x, o.state.position.y, o.state.position.z = p
+        o.state.velocity.x, o.state.velocity.y, o.state.velocity.z = v
+        o.state.active = active
+        msg.obstacles.append(o)
+    obs = mpc_ros.obstacles_from_msg(_wire(msg))
+    assert obs.made_at == pytest.approx(100.012) and [o.id for o in obs.obstacles] == [10, 11, 12]
+    assert [o.active for o in obs.obstacles] == [True, True, False]
+    np.testing.assert_allclose(obs.obstacles[1].x, [0.0, 2.0, 0.5, 0.0, -2.0, 3.0])
+    core = MpcCore(MpcConfig(), NMPC, MODEL)
+    core.on_reference(ReferenceInput(100.0, NMPC.Ts, *sample_horizon(make_shape({"shape": "hover"}), 100.0,
+                                                                      NMPC.Ts, 20)))
+    core.on_state(StateInput(np.r_[0.0, 1.0, 0.8, np.zeros(5)], 0.09, 99.98, 100.01, 100.012, True, "rollout"))
+    assert core.on_obstacles(obs, 100.013)
+    req, _ = core.prepare(100.02)
+    assert req.obstacles.shape == (2, 7) and np.all(req.obstacles[:, 6] > 0)   # the inactive one left out
+    back = mpc_ros.request_from_msg(_wire(mpc_ros.request_to_msg(req, 100.02)))
+    np.testing.assert_array_equal(back.obstacles, req.obstacles)
+    opt = NmpcOptimizer(NMPC, MODEL)
+    res = opt.solve(back)
+    assert res.solved and math.isfinite(res.min_obstacle_distance) and opt.counters["invalid_obstacle"] == 0
+    req.obstacles = None
+    assert mpc_ros.request_from_msg(_wire(mpc_ros.request_to_msg(req, 100.02))).obstacles is None

@@ -24,6 +24,11 @@ def hover_request(cfg, p=(0.0, 1.0, 0.8), x0=None, **kw):
                       u_prev=MODEL.hover_input(), **kw)
 
 
+def ball(p, v, extra=0.0):
+    """One obstacle row [p, v, r_extra] of MpcRequest.obstacles."""
+    return np.array([list(p) + list(v) + [extra]], dtype=float)
+
+
 def check_bounds(U, u_prev, cfg):
     """Every stage inside the input bounds, every step (from u_prev on) inside the rate bounds."""
     assert np.all(U >= cfg.u_min - TOL) and np.all(U <= cfg.u_max + TOL)
@@ -52,15 +57,23 @@ def test_pack_split_join_round_trip_and_parameter_layout():
     np.testing.assert_array_equal(pr.join(Z, U, S), w)
     # the parameter vector lands where the symbolic unpacking expects it
     x0, up = rng.normal(size=8), rng.normal(size=3)
-    xr, ur, ob = rng.normal(size=(6, 8)), rng.normal(size=(5, 3)), rng.normal(size=(6, 3))
-    d = rng.normal(size=3)
-    p = pr.pack_params(x0, up, xr, ur, ob, True, d)
-    parts = ca.Function("u", [pr.P], pr.unpack_params_sym(pr.P))(p)
-    assert len(parts) == 7 and p.size == pr.np_
-    for got, want in zip(parts, (x0, up, xr, ur, ob, [1.0], d)):
+    xr, ur, ob = rng.normal(size=(6, 8)), rng.normal(size=(5, 3)), rng.normal(size=(3, 6, 3))
+    d, extra = rng.normal(size=3), [0.01, 0.02, 0.0]
+    p = pr.pack_params(x0, up, xr, ur, ob, [True, True, False], d, extra)
+    x0s, ups, xrs, urs, obs, act, ex, ds = pr.unpack_params_sym(pr.P)
+    parts = ca.Function("u", [pr.P], [x0s, ups, xrs, urs] + obs + [act, ex, ds])(p)
+    assert len(parts) == 4 + 3 + 3 and p.size == pr.np_
+    for got, want in zip(parts, (x0, up, xr, ur, ob[0], ob[1], ob[2], [1.0, 1.0, 0.0], extra, d)):
         np.testing.assert_allclose(np.asarray(got).reshape(np.shape(want)), want)
     np.testing.assert_array_equal(pr.disturbance_from_params(p), d)
+    paths, active, got_extra = pr.obstacles_from_params(p)
+    np.testing.assert_array_equal(paths, ob)
+    assert active.tolist() == [True, True, False] and got_extra.tolist() == extra
     assert pr.obstacle_from_params(p)[1] is True
+    # the empty slot's sphere rows lose their upper bound, the others keep theirs
+    _, ubg = pr.constraint_bounds(p)
+    rows = pr.sphere_rows.reshape(pr.N, pr.K)
+    assert np.all(ubg[rows[:, :2]] == 0.0) and np.all(np.isinf(ubg[rows[:, 2]]))
 
 
 def test_prediction_is_the_model_integrated_with_rk4():
@@ -134,7 +147,7 @@ def test_predicted_path_stays_outside_the_sphere_when_the_obstacle_sits_on_the_r
     opt = NmpcOptimizer(cfg, MODEL, solver)
     target = np.array([0.0, 1.0, 0.8])
     x0 = np.r_[target + [-0.6, 0, 0], np.zeros(5)]
-    req = hover_request(cfg, p=target, x0=x0, obstacle_active=True, obstacle_pos=target, obstacle_vel=np.zeros(3))
+    req = hover_request(cfg, p=target, x0=x0, obstacles=ball(target, np.zeros(3)))
     for _ in range(8):      # the RTI converges over a few steps on a fixed problem
         res = opt.solve(req)
         assert res.solved
@@ -154,7 +167,7 @@ def test_thrown_ball_crossing_the_reference_is_avoided_over_the_horizon():
     T = 0.6    # the ball passes through the reference point T seconds from now
     p0 = target + [1.5, 0.0, -0.2]
     v0 = (target - p0) / T + [0, 0, 0.5 * 9.81 * T]
-    req = hover_request(cfg, p=target, obstacle_active=True, obstacle_pos=p0, obstacle_vel=v0)
+    req = hover_request(cfg, p=target, obstacles=ball(p0, v0))
     res = opt.solve(req)
     path = obstacle_path(p0, v0, cfg)
     d = np.linalg.norm(res.predicted_positions[1:] - path[1:], axis=1)
@@ -167,7 +180,7 @@ def test_sudden_obstacle_inside_the_sphere_is_not_infeasible(solver):
     cfg = NmpcConfig(obstacle_gravity=0.0)
     opt = NmpcOptimizer(cfg, MODEL, solver)
     p = np.array([0.0, 1.0, 0.8])
-    req = hover_request(cfg, p=p, obstacle_active=True, obstacle_pos=p + [0.05, 0, 0], obstacle_vel=np.zeros(3))
+    req = hover_request(cfg, p=p, obstacles=ball(p + [0.05, 0, 0], np.zeros(3)))
     res = opt.solve(req)
     assert res.solved, res.status
     assert np.all(np.isfinite(res.u))
@@ -213,7 +226,7 @@ def test_rti_iterates_again_when_a_new_ball_leaves_its_first_step_inside_the_sph
         opt = NmpcOptimizer(cfg, MODEL, "rti_hpipm", {"extra_iterations": extra})
         for _ in range(3):
             opt.solve(hover_request(cfg, p=target))          # converged hover, no ball yet
-        res = opt.solve(hover_request(cfg, p=target, obstacle_active=True, obstacle_pos=p0, obstacle_vel=v0))
+        res = opt.solve(hover_request(cfg, p=target, obstacles=ball(p0, v0)))
         viol[extra] = (res.obstacle_violation, res.iterations)
     assert viol[0][1] == 1 and viol[0][0] > 0.05           # one step is not enough ...
     assert 1 < viol[2][1] <= 3 and viol[2][0] <= 0.02       # ... the extra ones are

@@ -145,7 +145,7 @@ def test_choice_names_match_their_implementations():
     from paced5g_control import delay_estimator, predictor, trajectory
 
     assert set(P.PREDICTORS) == set(predictor.PREDICTORS)
-    assert set(P.OBSTACLE_MODELS) == set(predictor.OBSTACLE_MODELS)
+    assert set(P.OBSTACLE_MODELS) == set(predictor.OBSTACLE_MODELS) | {"kalman"}   # kalman: obstacle_tracker
     assert set(P.DELAY_METHODS) == set(delay_estimator._CLASSES)
     for name in P.DELAY_METHODS:
         assert delay_estimator.make_delay_estimator({"method": name}).method == name

@@ -11,7 +11,7 @@ import pytest
 
 from paced5g_control import disturbance_observer as dob
 from paced5g_control.clock_offset import ClockOffsetEstimator, median
-from paced5g_control.estimation_core import StateEstimatorCore
+from paced5g_control.estimation_core import Prediction, StateEstimatorCore
 from paced5g_control.model import integrate
 from paced5g_control.mpc_core import MpcCore, state_input
 from paced5g_control.odometry import OdometrySample
@@ -114,33 +114,45 @@ def test_the_clock_offset_takes_the_fastest_round_trips_as_before():
 
 
 def _obstacle(t, active):
-    return OdometrySample(t, np.array([1.0, 0.0, 1.0]), np.array([-2.0, 0.0, 3.0]), 0.0, 0.0, 0.0, active)
+    """A ball thrown at t = 1 s (in free fall from then), inactive before and after 1.3 s."""
+    dt = max(0.0, t - 1.0)
+    return OdometrySample(t, np.array([1.0 - 2.0 * dt, 0.0, 1.0 + 3.0 * dt - 4.905 * dt * dt]),
+                          np.array([-2.0, 0.0, 3.0 - 9.81 * dt]), 0.0, 0.0, 0.0, active)
+
+
+def _first(preds, t):
+    """The mpc's single obstacle from a PredictedObstacles list: the active one, else absent."""
+    act = [o.state for o in preds if o.state.active]
+    return act[0] if act else Prediction(False, np.zeros(6), 0.0, t, t, "kalman", 0)
 
 
 def test_an_absent_obstacle_is_sent_on_change_and_every_keepalive_and_the_mpc_knows_it():
-    """100 Hz obstacle odometry, inactive for 1 s, active for 0.3 s, inactive again; a UAV
-    prediction every 10 ms. Published: every active one, the first absent one at once, then
-    one per obstacle_keepalive (0.1 s). Fed to the mpc core, its obstacle is the right one at
-    every step: never stale, inactive exactly while the obstacle is."""
-    core = StateEstimatorCore(P, {"delay": {"prior": 0.05}})
+    """100 Hz obstacle odometry, inactive for 1 s, a ball in flight for 0.3 s, inactive again; a
+    UAV prediction every 10 ms. Published: every one while the track lives (the ball's first
+    sample tentative, then active), its end once, and with no track the first at once, then one
+    per obstacle_keepalive (0.1 s). Fed to the mpc core, its obstacle is the right one at every
+    step: never stale, active exactly while the track is confirmed."""
+    core = StateEstimatorCore(P, {"delay": {"prior": 0.05}, "obstacles": {"stamp_noise": 0.0}})   # exact stamps
     mpc = MpcCore(MpcConfig(), NmpcConfig(), P)
     sent, known = [], []
     for k in range(200):
         t = k * 0.01
         active = 1.0 <= t < 1.3
         core.on_obstacle_odometry(_obstacle(t, active), t)
-        out = core.obstacle_to_publish(t)
+        out = core.obstacles_to_publish(t)
         if out is not None:
-            sent.append((t, out.active))
-            mpc.on_obstacle(state_input(out, t), t)
+            sent.append((t, [o.track for o in out], any(o.state.active for o in out)))
+            mpc.on_obstacle(state_input(_first(out, t), t), t)
         ob = mpc.obstacle
-        known.append((active, ob is not None and ob.active, ob is not None and t - ob.made_at > 0.25))
+        known.append((1.005 < t < 1.3, ob is not None and ob.active, ob is not None and t - ob.made_at > 0.25))
     # the keep-alive: the first odometry at least 0.1 s after the last one sent (10 ms apart)
-    times = [t for t, a in sent if not a and t < 1.0]
+    times = [t for t, tracks, _ in sent if not tracks and t < 1.0]
     assert times[0] == 0.0 and all(0.1 - 1e-9 <= g <= 0.11 + 1e-9 for g in np.diff(times))
-    assert [a for t, a in sent if 1.0 <= t < 1.3] == [True] * 30
-    after = [t for t, a in sent if t >= 1.3]
-    assert after[0] == pytest.approx(1.3) and all(not a for t, a in sent if t >= 1.3)
+    flight = [(tracks, a) for t, tracks, a in sent if 1.0 <= t < 1.3]
+    assert flight == [(["tentative"], False)] + [(["confirmed"], True)] * 29   # tau 50 ms: the 2nd is enough
+    assert [tracks for t, tracks, _ in sent if t >= 1.3][0] == ["ended"]       # the end, at once
+    after = [t for t, tracks, _ in sent if t >= 1.3]                          # then "none" kept alive
+    assert after[0] == pytest.approx(1.3) and all(not tr for t, tr, _ in sent if t > 1.3)
     assert all(0.1 - 1e-9 <= g <= 0.11 + 1e-9 for g in np.diff(after))
     assert 10 + 30 + 7 >= len(sent) >= 9 + 30 + 6
     assert core.counters["obstacle_unchanged"] == 200 - len(sent)
@@ -148,9 +160,9 @@ def test_an_absent_obstacle_is_sent_on_change_and_every_keepalive_and_the_mpc_kn
     assert not any(stale for _, _, stale in known)    # and never older than its obstacle_max_age
     # no odometry at all: "none" is absent too, sent once then kept alive
     fresh = StateEstimatorCore(P)
-    assert [fresh.obstacle_to_publish(t) is not None for t in (0.0, 0.05, 0.1, 0.12)] == [True, False, True, False]
+    assert [fresh.obstacles_to_publish(t) is not None for t in (0.0, 0.05, 0.1, 0.12)] == [True, False, True, False]
     # a clock that steps back does not silence it
-    assert fresh.obstacle_to_publish(0.0) is not None
+    assert fresh.obstacles_to_publish(0.0) is not None
 
 
 SHAPES = [{"shape": "circle"}, {"shape": "fast_circle", "hold": 4.0}, {"shape": "figure_eight", "hold": 1.0},

@@ -28,7 +28,8 @@ def test_key_changes_with_every_problem_parameter():
                NmpcConfig(horizon=3, Q_u=(10.0, 1.0, 2.0)), NmpcConfig(horizon=3, r_s=0.25),
                NmpcConfig(horizon=3, r_d=0.05), NmpcConfig(horizon=3, dphi_max=0.2),
                NmpcConfig(horizon=3, thrust_max_pwm=55000), NmpcConfig(horizon=3, slack_l1=1.0),
-               NmpcConfig(horizon=3, integrator="euler"), NmpcConfig(horizon=3, input_reference="feedforward")]
+               NmpcConfig(horizon=3, integrator="euler"), NmpcConfig(horizon=3, input_reference="feedforward"),
+               NmpcConfig(horizon=3, max_obstacles=1), NmpcConfig(horizon=3, max_obstacles=4)]
     keys = [key_of(c) for c in changed]
     keys.append(key_of(SMALL, ModelParams(mass=0.03)))
     keys.append(key_of(SMALL, ModelParams(drag=(0.2, 0.23, 0.1))))

@@ -130,7 +130,7 @@ def test_invalid_request_is_a_counted_unsolved_answer(field, value, counter):
 
 def test_invalid_obstacle_is_ignored_and_counted():
     opt = NmpcOptimizer(CFG, MODEL)
-    res = opt.solve(request(obstacle_active=True, obstacle_pos=np.array([np.nan, 0, 0]), obstacle_vel=np.zeros(3)))
+    res = opt.solve(request(obstacles=np.array([[np.nan, 0, 0, 0, 0, 0, 0.0]])))
     assert res.solved and opt.counters["invalid_obstacle"] == 1
 
 

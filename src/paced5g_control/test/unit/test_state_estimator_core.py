@@ -7,6 +7,8 @@ from paced5g_control.model import integrate
 from paced5g_control.odometry import OdometrySample
 from paced5g_control.params import ModelParams
 
+EXACT_STAMPS = {"stamp_noise": 0.0}   # these balls are stamped at capture: no bridge jitter in the model
+
 P = ModelParams()
 TS = 1.0 / 30
 
@@ -145,17 +147,36 @@ def test_invalid_and_stale_inputs_are_counted():
     assert pred.active and core.counters["uav_no_command"] == 1  # no loop-back yet: hover assumed
 
 
-def test_obstacle_inactive_stale_and_predicted():
-    core = StateEstimatorCore(P, {"delay": {"prior": 0.1}})
-    ob = OdometrySample(5.0, np.array([1.0, 0, 1.0]), np.array([-2.0, 0, 3.0]), 0, 0, 0, True)
-    core.on_obstacle_odometry(ob, 5.0)
-    pred = core.predict_obstacle(5.0)
-    assert pred.active and pred.tau == pytest.approx(0.1) and pred.predictor == "ballistic"
-    np.testing.assert_allclose(pred.x, [0.8, 0, 1.0 + 0.3 - 0.5 * 9.81 * 0.01, -2.0, 0, 3.0 - 0.981])
-    assert not core.predict_obstacle(5.6).active and core.counters["obstacle_stale"] == 1
-    core.on_obstacle_odometry(ob._replace(stamp=5.01, active=False), 5.01)
-    assert not core.predict_obstacle(5.01).active and core.counters["obstacle_inactive"] == 1
-    assert not core.on_obstacle_odometry(None, 5.02, "bad_quaternion")
+def _ball(t, p0=(1.0, 0.0, 1.0), v0=(-2.0, 0.0, 3.0), t0=5.0, active=True):
+    """A ball in free fall from p0, v0 at t0, its odometry at t (the exact velocity in its twist)."""
+    dt = t - t0
+    p = np.array(p0) + np.array(v0) * dt + [0, 0, -0.5 * 9.81 * dt * dt]
+    return OdometrySample(t, p, np.array(v0) + [0, 0, -9.81 * dt], 0, 0, 0, active)
+
+
+@pytest.mark.parametrize("model", ["ballistic", "kalman"])
+def test_obstacle_confirmed_predicted_stale_and_inactive(model):
+    core = StateEstimatorCore(P, {"delay": {"prior": 0.1}, "obstacle_model": model, "obstacles": EXACT_STAMPS})
+    core.on_obstacle_odometry(_ball(5.0), 5.0)
+    first = core.predict_obstacles(5.0)      # one position: the velocity is unknown, not active
+    assert [(o.id, o.track, o.samples, o.state.active) for o in first] == [(0, "tentative", 1, False)]
+    assert first[0].velocity_sigma > 1.0
+    for k in (1, 2):
+        core.on_obstacle_odometry(_ball(5.0 + 0.01 * k), 5.0 + 0.01 * k)
+    o, = core.predict_obstacles(5.02)
+    assert o.state.active and o.track == "confirmed" and o.state.tau == pytest.approx(0.1)
+    assert o.state.predictor == model and o.state.measurement_stamp == 5.02 and o.position_sigma < 0.01
+    np.testing.assert_allclose(o.state.x, np.concatenate([_ball(5.12).position, _ball(5.12).velocity]),
+                               atol=1e-3 if model == "kalman" else 1e-12)
+    assert core.predict_obstacle(5.02).active          # the old single-obstacle call still works
+    ended, = core.predict_obstacles(5.6)               # no odometry for 0.58 s > obstacle_max_age
+    assert (ended.track, ended.state.active) == ("ended", False) and core.predict_obstacles(5.61) == []
+    assert core.status()["obstacle_track_ended_stale"] == 1
+    core.on_obstacle_odometry(_ball(5.7), 5.7)         # a new track, then the source marks it inactive
+    core.on_obstacle_odometry(_ball(5.71, active=False), 5.71)
+    assert [o.track for o in core.predict_obstacles(5.71)] == ["ended"]
+    assert core.counters["obstacle_inactive"] == 1 and core.status()["obstacle_track_ended_inactive"] == 1
+    assert not core.on_obstacle_odometry(None, 5.72, "bad_quaternion")
     assert core.counters["obstacle_odom_bad_quaternion"] == 1
 
 
@@ -327,24 +348,28 @@ def test_odometry_outside_the_volume_or_too_fast_is_refused_like_nan():
 
 
 def test_a_prediction_leaving_the_volume_is_inactive():
-    core = StateEstimatorCore(P, {"delay": {"prior": 0.2}, "disturbance": {"enabled": False}})
+    core = StateEstimatorCore(P, {"delay": {"prior": 0.2}, "disturbance": {"enabled": False}, "obstacles": EXACT_STAMPS})
     edge = HOVER.copy()
     edge[2], edge[5] = 9.9, 3.0                             # climbing at 3 m/s, 10 cm below the top
     assert core.on_uav_odometry(_sample(1.0, edge), 1.0)
     pred = core.predict_uav(1.0)
     assert not pred.active and core.counters["uav_prediction_outside_volume"] == 1
     np.testing.assert_array_equal(pred.x, edge)             # the measurement, never the absurd state
-    ob = OdometrySample(1.0, np.array([9.95, 0.0, 1.0]), np.array([1.0, 0, 0]), 0, 0, 0, True)
-    core.on_obstacle_odometry(ob, 1.0)
-    assert not core.predict_obstacle(1.0).active and core.counters["obstacle_prediction_outside_volume"] == 1
+    for k in range(3):                                      # a ball 5 cm inside the volume, leaving it
+        core.on_obstacle_odometry(_ball(1.0 + 0.01 * k, (9.95, 0.0, 1.0), (1.0, 0.0, 0.0), 1.0), 1.0 + 0.01 * k)
+    o, = core.predict_obstacles(1.02)                       # 0.2 s ahead it is out: published inactive
+    assert o.track == "confirmed" and not o.state.active and core.status()["obstacle_track_prediction_at_end"] == 1
+    core.cfg.obstacles.volume_max = (20.0, 20.0, 20.0)      # the tracker's box larger: the flight volume says it
+    assert not core.predict_obstacles(1.02)[0].state.active and core.counters["obstacle_prediction_outside_volume"] == 1
 
 
 def test_prediction_fields_are_appended_with_defaults():
     from paced5g_control.estimation_core import Prediction
 
     p = Prediction(True, np.zeros(8), 0.1, 1.0, 1.1, "rollout", 3)
-    assert (p.disturbance_state, p.clock_offset, p.clock_offset_error, p.clock_synced) == ("off", 0.0, 0.0, False)
-    assert Prediction._fields[-3:] == ("clock_offset", "clock_offset_error", "clock_synced")
+    assert (p.disturbance_state, p.clock_offset, p.clock_offset_error, p.clock_synced, p.yaw) == \
+        ("off", 0.0, 0.0, False, 0.0)
+    assert Prediction._fields[-4:] == ("clock_offset", "clock_offset_error", "clock_synced", "yaw")
 
 
 def test_a_blind_command_is_not_recorded_so_the_rollout_keeps_the_last_flown_one():

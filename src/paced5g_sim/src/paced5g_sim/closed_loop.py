@@ -17,8 +17,13 @@ clock:
   the MPC takes its stamp, solves, and the command reaches the drone ``delay_down``
   later (plus the measured solve time when ``solve_time_as_delay``); its loop-back reaches the
   edge another ``delay_up`` later and feeds the delay estimator;
-- an optional ball (paced5g_sim.obstacle.Ball, the simulator's) is thrown to pass through the
-  reference at a given time.
+- balls (paced5g_sim.obstacle, the simulator's): ``throws`` (Throw's or scenario-file mappings,
+  several balls at once by their ``ball`` index) and/or the one ``obstacle`` crossing the reference
+  at a given time. With the sim plant they fly in the simulator and its mocap measures them (noisy
+  positions, the bridge's velocity estimate), as the scenario files do; with the model plant they are
+  measured exactly. Each reaches the edge with the UAV's odometry as stream ``obstacle_<i>``; the
+  estimator's obstacle predictions after each odometry are kept (``LoopResult.obstacle_predictions``)
+  with each ball's true closest approach per throw (``LoopResult.closest``).
 
 ``run(cfg)`` returns a LoopResult with the time series and the metrics the benchmarks print.
 """
@@ -40,11 +45,14 @@ from paced5g_msgs.crazyflie_cmd import command_to_twist_fields
 from paced5g_msgs.modes import SOLVED_MODES
 from paced5g_msgs.params import Params
 from paced5g_msgs.rotations import quaternion_to_euler_zyx
-from paced5g_sim.obstacle import Ball, Throw
+from paced5g_sim.obstacle import Ball, Throw, make_balls
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.sim import CrazyflieSim, load_config
 
 UNSTABLE_ERROR = 1.0  # [m] a tracking error beyond this ends the run as diverged
+# LoopResult.obstacle_predictions columns: edge time of the prediction, ball id, the instant it is
+# for (measurement_stamp + tau), the predicted position (3), active, samples, position_sigma, ended
+OBSTACLE_COLUMNS = ("made_at", "id", "t_target", "x", "y", "z", "active", "samples", "position_sigma", "ended")
 
 
 @dataclass
@@ -74,9 +82,11 @@ class LoopConfig:
     mismatch: str = None              # sim plant: nominal | realistic | stress (None: crazyflie.yaml's)
     mismatch_overrides: dict = None   # sim plant: Mismatch fields over the preset (mass_scale, wind, ...)
     dt: float = 0.001                 # plant step [s]
+    yaw: float = 0.0                  # sim plant: the drone's heading at the start [rad] (the mpc holds mpc.yaw_setpoint)
     odom_rate: float = 100.0          # [Hz] (model plant; the sim has its own mocap rate)
     trajectory: dict = field(default_factory=lambda: {"shape": "fast_circle"})  # TrajectoryConfig mapping
     obstacle: dict = None             # a Crossing mapping ({"t_cross": s, "offset": [m]*3, "lead_time": s})
+    throws: list = None               # obstacle.Throw's or their scenario-file mappings (ball 0, 1, ...)
     solver: str = "rti_hpipm"
     solver_options: dict = field(default_factory=dict)
     nmpc: dict = field(default_factory=dict)
@@ -97,6 +107,9 @@ class LoopResult:
     metrics: dict
     counters: dict
     disturbance: np.ndarray = None   # (K, 4) [edge time s, d_x, d_y, d_z m/s^2] at each accepted odometry
+    obstacle_predictions: np.ndarray = None  # (P, 10) per ball per odometry: OBSTACLE_COLUMNS
+    closest: dict = None             # (ball, launch number) -> (distance [m], time [s]) true centre to centre
+    yaw: np.ndarray = None           # true yaw at the ticks [rad] (K,) (the model plant has none: 0)
 
 
 class ModelPlant:
@@ -107,7 +120,8 @@ class ModelPlant:
         self.u = model.hover_input()
         self.mocap_period = None
 
-    def apply(self, u, t):
+    def apply(self, u, t, yaw_rate=0.0):
+        """The model has no yaw: ``yaw_rate`` is ignored."""
         self.u = np.array(u, dtype=float)
 
     def step(self):
@@ -115,6 +129,9 @@ class ModelPlant:
 
     def truth(self):
         return self.x.copy()
+
+    def true_yaw(self):
+        return 0.0
 
     def odometry(self, t):
         x = self.x
@@ -124,15 +141,20 @@ class ModelPlant:
 class SimPlant:
     """paced5g_sim's CrazyflieSim: cmd_vel through the driver and firmware, noisy mocap."""
 
-    def __init__(self, position, mismatch=None, overrides=None):
+    def __init__(self, position, mismatch=None, overrides=None, yaw=0.0, throws=()):
         cfg, _ = load_config(mismatch=mismatch, overrides=overrides)
         self.cfg = cfg
-        self.sim = CrazyflieSim(cfg, Scenario(start=tuple(position), held_until_thrust=True, time_origin="start"))
+        self.sim = CrazyflieSim(cfg, Scenario(start=tuple(position), yaw=float(yaw), held_until_thrust=True,
+                                              time_origin="start", throws=list(throws)))
+        self.balls = self.sim.balls
+        self.ball_samples = None               # {ball: OdometrySample} of the latest mocap sample
         self.dt = cfg.dt
+        self.yaw = float(yaw)                  # the latest mocap yaw, as the onboard arbiter keeps it
         self.sim.command(0.0, 0.0, 0.0, 0.0)   # what the onboard tunnel does: release the thrust lock
 
-    def apply(self, u, t):
-        f = command_to_twist_fields(u[0], u[1], u[2], 0.0)
+    def apply(self, u, t, yaw_rate=0.0):
+        """The onboard arbiter's conversion: tilts rotated into the latest mocap heading."""
+        f = command_to_twist_fields(u[0], u[1], u[2], yaw_rate, self.yaw)
         self.sim.command(f["linear_x"], f["linear_y"], f["linear_z"], f["angular_z"])
 
     def step(self):
@@ -142,12 +164,19 @@ class SimPlant:
         g = self.sim.ground_truth()
         return np.array(list(g["position"]) + list(g["velocity"]) + [g["roll"], g["pitch"]])
 
+    def true_yaw(self):
+        return self.sim.quad.euler()[2]
+
     def odometry(self, t):
         """The mocap sample due now, or None."""
         if not self.sim.mocap_due():
             return None
-        _active, pos, q, vel = self.sim.sample_mocap()["uav"]
+        s = self.sim.sample_mocap()
+        _active, pos, q, vel = s["uav"]
+        self.ball_samples = {i: OdometrySample(t, np.array(s[n][1]), np.array(s[n][3]), 0.0, 0.0, 0.0, s[n][0])
+                             for i, n in enumerate(self.sim.ball_names)}
         roll, pitch, yaw = quaternion_to_euler_zyx(q[1], q[2], q[3], q[0])
+        self.yaw = yaw
         return OdometrySample(t, np.array(pos), np.array(vel), roll, pitch, yaw, True)
 
 
@@ -160,9 +189,19 @@ def crossing_ball(target, t_cross, offset=(1.5, 0.0, -0.2), lead_time=0.8, gravi
     return Ball([throw], floor_z=0.0, gravity=gravity)
 
 
-def _make_plant(cfg, model, p_start):
+def _throws(cfg, shape, gravity):
+    """Every Throw of ``cfg``: its ``throws`` and the ``obstacle`` crossing (then the last ball)."""
+    out = [th if isinstance(th, Throw) else Throw.from_dict(th) for th in (cfg.throws or [])]
+    if cfg.obstacle:
+        ob = Crossing.from_dict(cfg.obstacle)
+        th = crossing_ball(shape(ob.t_cross)[0], ob.t_cross, ob.offset, ob.lead_time, gravity).throws[0]
+        out.append(dataclasses.replace(th, ball=max([t.ball + 1 for t in out] + [0])))
+    return out
+
+
+def _make_plant(cfg, model, p_start, throws=()):
     if cfg.plant == "sim":
-        return SimPlant(p_start, cfg.mismatch, cfg.mismatch_overrides)
+        return SimPlant(p_start, cfg.mismatch, cfg.mismatch_overrides, cfg.yaw, throws)
     if cfg.plant != "model":
         raise ValueError("plant must be model or sim, got %r" % (cfg.plant,))
     return ModelPlant(model, np.r_[p_start, np.zeros(5)], cfg.dt)
@@ -196,15 +235,16 @@ class _Flight:
         self.core = self.ctl.core
         self.traj = TrajectoryConfig.from_dict(cfg.trajectory)
         self.shape = make_shape(self.traj)
-        self.plant = _make_plant(cfg, model, self.shape(0.0)[0])
-        self.ball = None
-        if cfg.obstacle:
-            ob = Crossing.from_dict(cfg.obstacle)
-            self.ball = crossing_ball(self.shape(ob.t_cross)[0], ob.t_cross, ob.offset, ob.lead_time, model.gravity)
+        throws = _throws(cfg, self.shape, model.gravity)
+        self.plant = _make_plant(cfg, model, self.shape(0.0)[0], throws)
+        # the sim plant flies its balls itself; the model plant's are stepped here
+        self.balls = getattr(self.plant, "balls", None) or (make_balls(throws, 0.0, model.gravity) if throws else [])
+        self.closest = {}
+        self.obstacle_log = []
         self.events, self.order = [], 0
         self.odom_every = max(1, int(round(1.0 / (cfg.odom_rate * self.plant.dt))))
         self.truth_t, self.truth_p = [], []
-        self.log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve", "cpu", "d")}
+        self.log = {k: [] for k in ("t", "p", "ref", "u", "mode", "viol", "solve", "cpu", "d", "yaw")}
         self.preds = []                      # (target time, predicted position)
         self.worst_pen, self.min_dist, self.diverged = 0.0, math.inf, False
 
@@ -218,14 +258,16 @@ class _Flight:
         while self.events and self.events[0][0] <= t + 1e-12:
             te, _, kind, pl = heapq.heappop(self.events)
             if kind == "cmd":               # a command lands on the drone
-                self.plant.apply(pl[2], te)
-                self.push(te + self.cfg.delay_up, "loopback", pl)
+                self.plant.apply(pl[2], te, pl[3])
+                self.push(te + self.cfg.delay_up, "loopback", pl[:3])
             elif kind == "loopback":
                 seq, stamp, u = pl
                 ctl.on_loopback(te, seq, stamp, u, Ts)
             elif kind == "odom":
                 uav, obs = pl
                 pu = ctl.on_odometry(te, uav, obs)
+                if obs and pu is not None:
+                    self._log_obstacles(te)
                 if pu is not None and pu.active and pu.tau > 0:
                     self.preds.append((pu.measurement_stamp + pu.tau, pu.x[0:3].copy()))
                 if pu is not None:
@@ -244,44 +286,55 @@ class _Flight:
             return True
         u, mode, seq = cmd.u, cmd.mode, cmd.seq
         delay = cfg.delay_down + (res.solve_time if cfg.solve_time_as_delay and res is not None else 0.0)
-        self.push(now + delay, "cmd", (seq, now, u))
+        self.push(now + delay, "cmd", (seq, now, u, cmd.yaw_rate))
         x = self.plant.truth()
         ref = self.shape(now)[0]
         for k, v in (("t", now), ("p", x[0:3]), ("ref", ref), ("u", u), ("mode", mode),
-                     ("viol", res.obstacle_violation if res is not None else 0.0)):
+                     ("viol", res.obstacle_violation if res is not None else 0.0), ("yaw", self.plant.true_yaw())):
             self.log[k].append(v)
         err = np.linalg.norm(x[0:3] - ref)
         if not (np.all(np.isfinite(x)) and err < UNSTABLE_ERROR) and now > cfg.settle:
             self.diverged = True
         return not self.diverged
 
-    def ball_at(self, t):
-        """(active, position, velocity) of the ball at ``t``, or None without one."""
-        if self.ball is None:
-            return None
-        self.ball.update(t)
-        b = self.ball
-        return b.active, np.array(b.position), np.array(b.velocity)
+    def _log_obstacles(self, te):
+        """What the estimator predicted of every ball after this odometry (the mpc's obstacles)."""
+        for p in self.ctl.last_obstacles:
+            st = p.state
+            self.obstacle_log.append((te, p.id, st.measurement_stamp + st.tau, st.x[0], st.x[1], st.x[2],
+                                      float(bool(st.active)), p.samples, p.position_sigma, float(p.track == "ended")))
 
-    def sample(self, t, step, ball):
-        """Odometry sampled now leaves for the edge (the UAV's, and the ball's with it)."""
+    def ball_at(self, t):
+        """[(active, position, velocity)] of every ball at ``t`` (empty without balls)."""
+        if self.cfg.plant != "sim":
+            for b in self.balls:
+                b.update(t)
+        return [(b.active, np.array(b.position), np.array(b.velocity)) for b in self.balls]
+
+    def sample(self, t, step, balls):
+        """Odometry sampled now leaves for the edge (the UAV's, and every ball's with it)."""
         sim = self.cfg.plant == "sim"
         sample = self.plant.odometry(t) if sim or step % self.odom_every == 0 else None
         if sample is None:
             return
         obs = None
-        if ball is not None:
-            active, bp, bv = ball
-            obs = OdometrySample(t, bp, bv, 0.0, 0.0, 0.0, active)
+        if balls:
+            obs = self.plant.ball_samples if sim else \
+                {i: OdometrySample(t, bp, bv, 0.0, 0.0, 0.0, active) for i, (active, bp, bv) in enumerate(balls)}
         self.push(t + self.cfg.delay_up, "odom", (sample, obs))
 
-    def physics(self, t, ball):
-        """Record the truth (and the true distance to the ball), then step the plant."""
+    def physics(self, t, balls):
+        """Record the truth (and the true distance to each ball, per throw), then step the plant."""
         x = self.plant.truth()
         self.truth_t.append(t)
         self.truth_p.append(x[0:3])
-        if ball is not None and ball[0]:
-            d = float(np.linalg.norm(ball[1] - x[0:3]))
+        for i, (active, bp, _bv) in enumerate(balls):
+            if not active:
+                continue
+            d = float(np.linalg.norm(bp - x[0:3]))
+            key = (i, self.balls[i].launches)
+            if d < self.closest.get(key, (math.inf,))[0]:
+                self.closest[key] = (d, t)
             self.min_dist = min(self.min_dist, d)
             self.worst_pen = max(self.worst_pen, self.ncfg.r_s + self.ncfg.r_d - d)
         self.plant.step()
@@ -302,9 +355,9 @@ def run(cfg, model=None, optimizer=None):
         f.deliver(t)
         if f.ctl.ready(t) and not f.tick(t):
             break
-        ball = f.ball_at(t)
-        f.sample(t, step, ball)
-        f.physics(t, ball)
+        balls = f.ball_at(t)
+        f.sample(t, step, balls)
+        f.physics(t, balls)
     return _result(f)
 
 
@@ -356,4 +409,6 @@ def _result(f):
     d = np.array([[te] + list(dv) for te, dv in log["d"]]).reshape(-1, 4)
     if len(d):
         metrics["disturbance_final"] = d[-1, 1:].tolist()
-    return LoopResult(t, pos, ref, U, modes, solve, np.array(log["viol"]), est_err, metrics, counters, d)
+    return LoopResult(t, pos, ref, U, modes, solve, np.array(log["viol"]), est_err, metrics, counters, d,
+                      np.array(f.obstacle_log, dtype=float).reshape(-1, len(OBSTACLE_COLUMNS)), dict(f.closest),
+                      np.array(log["yaw"]))

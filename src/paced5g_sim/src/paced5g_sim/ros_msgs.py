@@ -1,13 +1,16 @@
 """Fill ROS messages from the simulator's plain tuples (needs the message modules, not a master).
 
-Conventions (docs/interfaces.md): frame "world" (ENU), child "uav"/"obstacle",
-twist.linear = world-frame velocity, an inactive obstacle has pose.covariance[0] = -1.
+Conventions (docs/interfaces.md): frame "world" (ENU), child "uav"/"obstacle_<i>",
+twist.linear = the velocity in child_frame_id (the body frame of the pose's orientation, as
+nav_msgs defines it: the world velocity rotated by paced5g_msgs.rotations.rotate_to_body), an
+inactive obstacle has pose.covariance[0] = -1.
 Messages are filled in place so a node can reuse one object per topic (rospy serialises on
 publish, so reuse is safe and saves allocations at 100-500 Hz).
 """
 from nav_msgs.msg import Odometry
 
 from paced5g_msgs.msg import LinkStats, SimGroundTruth
+from paced5g_msgs.rotations import rotate_to_body
 
 
 def new_odometry(child):
@@ -18,14 +21,15 @@ def new_odometry(child):
 
 
 def fill_odometry(msg, stamp, sample, position_var, orientation_var):
-    """sample = (active, position, quaternion (w, x, y, z), velocity)."""
+    """sample = (active, position, quaternion (w, x, y, z), world-frame velocity); the twist goes
+    out in the body frame of that quaternion."""
     active, p, q, v = sample
     msg.header.stamp = stamp
     pose = msg.pose.pose
     _xyz(pose.position, p)
     o = pose.orientation
     o.w, o.x, o.y, o.z = q
-    _xyz(msg.twist.twist.linear, v)
+    _xyz(msg.twist.twist.linear, rotate_to_body(o.x, o.y, o.z, o.w, v))
     cov = [0.0] * 36
     if active:
         cov[0] = cov[7] = cov[14] = position_var
@@ -48,6 +52,10 @@ def fill_ground_truth(msg, stamp, gt):
     msg.obstacle_active = bool(gt["obstacle_active"])
     _xyz(msg.obstacle_position, gt["obstacle_position"])
     _xyz(msg.obstacle_velocity, gt["obstacle_velocity"])
+    if "obstacles_active" in gt:
+        msg.obstacles_active = [bool(a) for a in gt["obstacles_active"]]
+        msg.obstacles_position = [float(c) for p in gt["obstacles_position"] for c in p]
+        msg.obstacles_velocity = [float(c) for v in gt["obstacles_velocity"] for c in v]
     return msg
 
 

@@ -1,4 +1,4 @@
-"""The simulated world, ROS-free: one Crazyflie (driver, firmware, body), the mocap, the ball.
+"""The simulated world, ROS-free: one Crazyflie (driver, firmware, body), the mocap, the balls.
 
 Time advances in fixed physics steps ``dt`` (default 2 ms, RK4); the firmware's attitude
 loop runs every ``firmware_divider``-th step (500 Hz), the mocap samples on its own grid
@@ -21,7 +21,7 @@ from paced5g_sim import mismatch as _mismatch
 from paced5g_sim.firmware import Firmware, FirmwareParams
 from paced5g_sim.mismatch import Mismatch
 from paced5g_sim.mocap import Mocap, MocapParams
-from paced5g_sim.obstacle import Ball
+from paced5g_sim.obstacle import make_balls
 from paced5g_sim.physics import QuadParams
 from paced5g_sim.scenario import Scenario
 from paced5g_sim.wind import Wind
@@ -143,8 +143,11 @@ class CrazyflieSim:
         self.fw = Firmware(cfg.firmware, qp, m.battery_sag, m.battery_sag_time)
         self.wind = Wind.from_mismatch(m, cfg.dt)
         self.quad.wind = self.wind.velocity
-        self.mocap = Mocap(cfg.mocap)
-        self.ball = Ball(self.sc.throws, self.sc.floor_z, qp.gravity, self.sc.obstacle_radius)
+        self.balls = make_balls(self.sc.throws, self.sc.floor_z, qp.gravity, self.sc.obstacle_radius)
+        self.ball = self.balls[0]     # the one ball of single-ball scenarios (older callers)
+        self.ball_names = ["obstacle_%d" % i for i in range(len(self.balls))]   # odometry child_frame_id
+        self.mocap = Mocap(cfg.mocap, ("uav",) + tuple(self.ball_names))
+        self._acc, self._v_prev = (0.0, 0.0, 0.0), None   # the UAV's low-passed acceleration (aim.predict)
         self.counts = driver.new_counts()
         self.counts.update(obstacle_hits=0, floor_impacts=0)
         self.steps = 0
@@ -153,7 +156,7 @@ class CrazyflieSim:
         self.scenario_t0 = 0.0 if self.sc.time_origin == "start" else None
         self._motor_cmd = [0.0] * 4
         self._div = cfg.firmware_divider
-        self._hit_launch = 0
+        self._hit_launch = [0] * len(self.balls)
         self._airborne = self.sc.start[2] > self.sc.floor_z
 
     # --- input ---------------------------------------------------------------------------------
@@ -196,47 +199,69 @@ class CrazyflieSim:
         self.t = self.steps * cfg.dt
         if self.scenario_t0 is None and not self.fw.motors_off:
             self.scenario_t0 = self.t
+        self._track_acceleration()
         if self.scenario_t0 is not None:
-            self.ball.update(self.t - self.scenario_t0, quad.position, quad.velocity)
-            self._count_hit()
+            for i, b in enumerate(self.balls):
+                b.update(self.t - self.scenario_t0, quad.position, quad.velocity, self._acc)
+                self._count_hit(i, b)
 
-    def _count_hit(self):
-        b = self.ball
-        if not b.active or self._hit_launch == b.launches:
+    def _track_acceleration(self):
+        """A thrower leading the drone by its acceleration sees it over ~50 ms, not one step."""
+        v = self.quad.velocity
+        if self._v_prev is not None:
+            a = min(1.0, self.cfg.dt / 0.05)
+            self._acc = tuple(ac + a * ((vn - vp) / self.cfg.dt - ac) for ac, vn, vp in zip(self._acc, v, self._v_prev))
+        self._v_prev = v
+
+    def _count_hit(self, i, b):
+        if not b.active or self._hit_launch[i] == b.launches:
             return
         d = math.sqrt(sum((a - c) ** 2 for a, c in zip(b.position, self.quad.position)))
         if d < b.radius + UAV_RADIUS:
             self.counts["obstacle_hits"] += 1
-            self._hit_launch = b.launches   # one hit per throw
+            self._hit_launch[i] = b.launches   # one hit per throw of each ball
 
     # --- output --------------------------------------------------------------------------------
     def mocap_due(self):
         return self.mocap.due(self.t)
 
     def sample_mocap(self):
-        """{'uav': (active, pos, quat, vel), 'obstacle': (...)} as the mocap bridge reports them."""
+        """{'uav': (active, pos, quat, vel), 'obstacle_0': (...), 'obstacle_1': ...} as the mocap
+        bridge reports them (keys are the odometry child_frame_ids)."""
         tr = self.mocap.tracks
-        uav = (True,) + tr["uav"].sample(self.quad.position, self.quad.quaternion)
-        b = self.ball
-        if b.active:
-            obs = (True,) + tr["obstacle"].sample(b.position)
-        else:
-            tr["obstacle"].reset()
-            obs = (False, b.position, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        return {"uav": uav, "obstacle": obs}
+        out = {"uav": (True,) + tr["uav"].sample(self.quad.position, self.quad.quaternion)}
+        for name, b in zip(self.ball_names, self.balls):
+            if b.active:
+                out[name] = (True,) + tr[name].sample(b.position)
+            else:
+                tr[name].reset()
+                out[name] = (False, b.position, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        return out
+
+    def nearest_ball(self):
+        """The active ball nearest the UAV, else ball 0 (SimGroundTruth's single obstacle fields)."""
+        p = self.quad.position
+        live = [b for b in self.balls if b.active]
+        if not live:
+            return self.balls[0]
+        return min(live, key=lambda b: sum((a - c) ** 2 for a, c in zip(b.position, p)))
 
     def ground_truth(self):
-        """Truth for evaluation only (SimGroundTruth fields)."""
+        """Truth for evaluation only (SimGroundTruth fields): every ball in ``obstacles_*`` (index =
+        ball), and the nearest active one in the single ``obstacle_*`` fields for older readers."""
         roll, pitch, yaw = self.quad.euler()
-        b = self.ball
+        b = self.nearest_ball()
         return {"position": self.quad.position, "velocity": self.quad.velocity,
                 "orientation": self.quad.quaternion, "roll": roll, "pitch": pitch, "yaw": yaw,
                 "motor_thrust": self.quad.motor_thrusts(), "motors_locked": self.fw.motors_off,
-                "obstacle_active": b.active, "obstacle_position": b.position, "obstacle_velocity": b.velocity}
+                "obstacle_active": b.active, "obstacle_position": b.position, "obstacle_velocity": b.velocity,
+                "obstacles_active": [x.active for x in self.balls],
+                "obstacles_position": [x.position for x in self.balls],
+                "obstacles_velocity": [x.velocity for x in self.balls]}
 
     def stats(self):
         """Counters: commands accepted/rejected/clamped, firmware watchdog events, hits."""
         out = dict(self.counts)
         out.update(self.fw.counts)
-        out.update(sim_time=self.t, steps=self.steps, obstacle_launches=self.ball.launches)
+        out.update(sim_time=self.t, steps=self.steps, obstacle_launches=sum(b.launches for b in self.balls))
         return out

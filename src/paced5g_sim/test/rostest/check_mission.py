@@ -138,6 +138,17 @@ class MissionTest(unittest.TestCase):
         for th in per:
             self.assertIsNotNone(th["min_distance"])
             self.assertGreater(th["min_distance"], r_d)
+        # each ball of each throw (a pair is one throw with two balls), by the ground truth's per-ball arrays
+        balls = report.throw_balls(run)
+        rospy.loginfo("per ball: %s", [[(b["id"], b["min_distance"], b["prediction"]) for b in bs] for bs in balls])
+        if "balls" in self.p:      # balls per throw, "1,1,2"
+            self.assertEqual([len(bs) for bs in balls], [int(n) for n in str(self.p["balls"]).split(",")])
+        for bs in balls:
+            for b in bs:
+                self.assertGreater(b["min_distance"], r_d, "ball %d came within r_d" % b["id"])
+                pr = b["prediction"]
+                if pr is not None and "max_active_error" in self.p:   # no active obstacle published far off
+                    self.assertLessEqual(pr["active_max"] or 0.0, float(self.p["max_active_error"]))
 
     def test_back_on_reference_after_each_throw(self):
         run, _, _ = self._run(True, "scenario2")

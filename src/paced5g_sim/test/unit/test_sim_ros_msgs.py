@@ -26,8 +26,8 @@ def test_odometry_frames_world_velocity_and_inactive_marker():
     assert msg.pose.pose.position.x == pytest.approx(0.5, abs=0.003)
     assert msg.pose.pose.orientation.w == pytest.approx(1.0, abs=1e-4)   # level, yaw 0
     assert msg.pose.covariance[0] == 1e-8 and msg.pose.covariance[35] == 1e-6
-    obs = ros_msgs.fill_odometry(ros_msgs.new_odometry("obstacle"), genpy.Time(1), samples["obstacle"], 1e-8, 0.0)
-    assert samples["obstacle"][0] is False and obs.pose.covariance[0] == -1.0
+    obs = ros_msgs.fill_odometry(ros_msgs.new_odometry("obstacle_0"), genpy.Time(1), samples["obstacle_0"], 1e-8, 0.0)
+    assert samples["obstacle_0"][0] is False and obs.pose.covariance[0] == -1.0
     msg.serialize(io.BytesIO())           # the message is well formed
 
 

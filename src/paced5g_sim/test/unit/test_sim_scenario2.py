@@ -36,7 +36,7 @@ def test_scenario2_throws_pass_close_to_the_drone_flying_the_circle():
     odo = None
     closest = {}
     track_err = []
-    for _ in range(int(16.0 / CFG.dt)):
+    for _ in range(int(17.0 / CFG.dt)):
         if sim.mocap_due():
             odo = sim.sample_mocap()["uav"]
             t = sim.scenario_time or 0.0
@@ -44,14 +44,15 @@ def test_scenario2_throws_pass_close_to_the_drone_flying_the_circle():
             if t > 4.0:
                 track_err.append(math.dist(odo[1], reference(t)[0]))
         sim.step()
-        b = sim.ball
-        if b.active:
-            d = math.dist(b.position, sim.quad.position)
-            closest[b.launches] = min(closest.get(b.launches, math.inf), d)
+        for i, b in enumerate(sim.balls):
+            if b.active:
+                d = math.dist(b.position, sim.quad.position)
+                closest[i, b.launches] = min(closest.get((i, b.launches), math.inf), d)
     assert max(track_err) < 0.15                     # the chain flies: the PD tracks the circle
-    assert sorted(closest) == [1, 2] and sim.ball.launches == 2
-    # aimed 0.8 s ahead at constant velocity: the circle bends away by ~r (1 - cos 0.4) = 8 cm
+    assert sorted(closest) == [(0, 1), (0, 2), (0, 3), (1, 1)] and sim.ball.launches == 3
+    # aimed 0.8 s ahead at constant velocity: the circle bends away by ~r (1 - cos 0.4) = 8 cm;
+    # the pair's second ball leads by the acceleration too
     assert all(d < 0.15 for d in closest.values()), closest
     assert sim.counts["obstacle_hits"] >= 1          # nothing avoids it here: it does hit
     assert sim.counts["rejected_nonfinite"] == 0 and sim.counts["clamped_angle"] == 0
-    assert sim.scenario_time == pytest.approx(16.0, abs=0.1)
+    assert sim.scenario_time == pytest.approx(17.0, abs=0.1)

@@ -126,8 +126,8 @@ def test_scenario1_starts_on_the_floor_at_the_circles_first_point():
 
 def test_scenario2_throws_twice_at_the_uav():
     sc = load("scenario2")
-    assert [th.t for th in sc.throws] == [8.0, 13.0]
-    assert all(th.aim_uav and th.lead_time == pytest.approx(0.8) for th in sc.throws)
+    assert [(th.t, th.ball) for th in sc.throws] == [(8.0, 0), (13.0, 0), (15.0, 0), (15.0, 1)]   # then a pair
+    assert all(th.aim_uav and th.lead_time == pytest.approx(0.8) for th in sc.throws[:3])
 
 
 def test_scenario_errors_are_clear():
@@ -148,7 +148,7 @@ def test_inactive_obstacle_is_reported_as_such_and_reacquired():
     for _ in range(300):
         sim.step()
         if sim.mocap_due():
-            seen.append(sim.sample_mocap()["obstacle"])
+            seen.append(sim.sample_mocap()["obstacle_0"])
     active = [s[0] for s in seen]
     # inactive before 0.1 s, then flying ~0.25 s until it drops below the floor
     assert active[:10] == [False] * 10 and any(active) and active[-1] is False

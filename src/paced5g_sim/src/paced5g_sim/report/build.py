@@ -12,6 +12,8 @@ import json
 import math
 import os
 
+import numpy as np
+
 from paced5g_sim.report import markdown
 from paced5g_sim.report import metrics as R
 from paced5g_sim.report.fmt import slug
@@ -42,6 +44,12 @@ def run_metrics(run):
     m["throws"] = R.throws(run)
     for th, r in zip(m["throws"], R.recovery_time(run)):
         th["recovery"] = r
+    preds = R.obstacle_predictions(run)
+    for th, balls in zip(m["throws"], R.throw_balls(run, preds)):
+        th["balls"] = [{k: v for k, v in b.items() if k != "series"} for b in balls]
+    if m["obstacle_estimation"] is None and preds is not None:
+        e = preds["error"][preds["active"] & preds["in_flight"] & np.isfinite(preds["error"])]
+        m["obstacle_estimation"] = {"euc": float(np.sqrt(np.mean(e ** 2))), "n": int(e.size)} if e.size else None
     return m
 
 
@@ -88,8 +96,10 @@ def _note(tag):
 class Report:
     """Collects the metrics of all runs, writes figures, report.md and metrics.json."""
 
-    def __init__(self, runs, out_dir, figures=True):
+    def __init__(self, runs, out_dir, figures=True, batch=None):
+        """``batch``: bench_throws.py's --json output ({delay ms: {"stats", "rows"}}), or None."""
         self.runs = runs
+        self.batch = batch
         self.out = out_dir
         self.figures = figures
         self.missing = collections.defaultdict(list)  # run name (or "figures") -> what could not be computed
@@ -134,6 +144,9 @@ class Report:
         if run.obstacle_track() is not None:
             self._figure("obstacle_distance", "UAV-ball distance, %s" % run.name,
                          "obstacle_distance_%s.png" % slug(run.name), run)
+        if run.get("obstacles/predicted_state") is not None:
+            self._figure("obstacle_prediction", "Obstacle prediction error per throw, %s" % run.name,
+                         "obstacle_prediction_%s.png" % slug(run.name), run)
 
     def build(self):
         """Write everything into the output directory; returns the path of report.md."""
@@ -147,11 +160,12 @@ class Report:
             self._group_figures(tag, runs)
         for run in self.runs:
             self._run_figures(run)
-        md = markdown.document(self.runs, self.groups, self.metrics, self.fig_paths, self.missing)
+        md = markdown.document(self.runs, self.groups, self.metrics, self.fig_paths, self.missing, self.batch)
         path = os.path.join(self.out, "report.md")
         with open(path, "w") as f:
             f.write("\n".join(md) + "\n")
         with open(os.path.join(self.out, "metrics.json"), "w") as f:
-            json.dump(jsonable({"runs": self.metrics, "not_computed": self.missing, "paper_table2_cm": PAPER_TABLE2}),
+            json.dump(jsonable({"runs": self.metrics, "not_computed": self.missing, "paper_table2_cm": PAPER_TABLE2,
+                                "throw_batch": {d: b["stats"] for d, b in (self.batch or {}).items()}}),
                       f, indent=1, allow_nan=False)
         return path

@@ -65,6 +65,7 @@ def _parser():
     ap.add_argument("--window", type=float, nargs=2, metavar=("START", "END"),
                     help="evaluation window in seconds after the end of the take-off hold (overrides run.yaml)")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--batch", help="bench_throws.py's --json output: its statistics become a section")
     return ap
 
 
@@ -73,10 +74,16 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if not args.runs and not (args.edge_bag or args.onboard_bag):
         ap.error("give at least one RUN or --edge-bag/--onboard-bag")
-    for p in args.runs + [p for p in (args.edge_bag, args.onboard_bag, args.link_json, args.run_yaml) if p]:
+    for p in args.runs + [p for p in (args.edge_bag, args.onboard_bag, args.link_json, args.run_yaml, args.batch) if p]:
         if not os.path.exists(p):
             ap.error("no such file or directory: %s" % p)
-    path = Report(build_runs(args), args.out, figures=not args.no_figures).build()
+    batch = None
+    if args.batch:
+        warnings = []
+        batch = load_json(args.batch, warnings)
+        if batch is None:
+            ap.error("cannot read --batch %s: %s" % (args.batch, "; ".join(warnings)))
+    path = Report(build_runs(args), args.out, figures=not args.no_figures, batch=batch).build()
     print(path)
     return 0
 

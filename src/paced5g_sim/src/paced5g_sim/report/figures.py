@@ -236,3 +236,28 @@ def obstacle_distance(run, path):
             ax.axhline(r_s + r_d, color="tab:orange", ls="--", lw=1, label="r_s + r_d = %.2f m" % (r_s + r_d))
     ax.set_ylim(bottom=0)
     return _finish_time_plot(fig, ax, path, "UAV-ball distance [m]", "Distance to the thrown ball: %s" % run.name)
+
+
+def obstacle_prediction(run, path):
+    """Per throw and ball: the obstacle prediction's error against the truth over the seconds since
+    launch (log scale; filled dots: predictions published active), with the 1 cm and 5 cm targets."""
+    per = [(i, b) for i, balls in enumerate(R.throw_balls(run)) for b in balls if b["series"] is not None]
+    if not per:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, b in per:
+        t, e, a = b["series"]
+        ok = np.isfinite(e)
+        line, = ax.plot(t[ok], np.maximum(e[ok], 1e-5), "-", lw=0.8, alpha=0.7,
+                        label="throw %d ball %d" % (i + 1, b["id"]))
+        on = ok & a
+        ax.plot(t[on], np.maximum(e[on], 1e-5), ".", ms=3, color=line.get_color())
+    ax.axhline(0.01, color="tab:orange", ls="--", lw=1, label="1 cm (p95 target)")
+    ax.axhline(0.05, color="tab:red", ls="--", lw=1, label="5 cm (active max)")
+    ax.set_yscale("log")
+    ax.set_xlabel("time since launch of the instant predicted [s]")
+    ax.set_ylabel("prediction error [m]")
+    ax.set_title("Obstacle prediction error per throw: %s" % run.name)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return _save(fig, path)

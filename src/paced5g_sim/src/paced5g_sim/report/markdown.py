@@ -186,19 +186,65 @@ def _throw_table(m):
     if not m["throws"]:
         return []
     r_s, r_d, t0 = m["r_s"], m["r_d"], m["t0"]
-    out = ["", "| throw | launch (s) | ball gone (s) | closest (s) | min distance (cm) | >= r_d | >= r_s + r_d | recovery (s) |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["", "| throw | launch (s) | ball gone (s) | closest (s) | min distance (cm) | >= r_d | >= r_s + r_d | recovery (s) "
+           "| per ball: closest (cm) | prediction error from the 3rd sample p50 / p95 / max (cm) | active: max error (cm) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for i, th in enumerate(m["throws"]):
         dmin = th["min_distance"]
-        out.append("| %d | %s | %s | %s | %s | %s | %s | %s |" % (
+        balls = th.get("balls") or []
+        out.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
             i + 1, num(th["launch"] - t0), num(th["end"] - t0),
             num(None if th["t_min"] is None else th["t_min"] - t0), num(dmin, 100, 1),
             met(None if dmin is None or r_d is None else dmin >= r_d),
             met(None if dmin is None or r_d is None or r_s is None else dmin >= r_s + r_d),
-            "not recovered" if th.get("recovery") is None else num(th["recovery"])))
+            "not recovered" if th.get("recovery") is None else num(th["recovery"]),
+            ", ".join("%d: %s" % (b["id"], num(b["min_distance"], 100, 1)) for b in balls) or "n/a",
+            ", ".join("%d: %s" % (b["id"], _pred_cell(b["prediction"])) for b in balls) or "n/a",
+            ", ".join("%d: %s" % (b["id"], num((b["prediction"] or {}).get("active_max"), 100, 1)) for b in balls)
+            or "n/a"))
     out.append("")
     out.append("Recovery: from the closest approach until the error stays below 10 cm (until the next throw, at most 5 s). "
-               "r_s = %s m, r_d = %s m." % (num(r_s), num(r_d)))
+               "r_s = %s m, r_d = %s m. Per ball: the obstacle_<i> id; prediction error against the ball's true "
+               "position at the instant each prediction is for (obstacles/predicted_state), from each track's 3rd "
+               "sample while the ball flies; active: every prediction the NMPC was to avoid (a landed ball's "
+               "resting point counts)." % (num(r_s), num(r_d)))
+    return out
+
+
+def _pred_cell(p):
+    f = (p or {}).get("from_3rd")
+    if not f:
+        return "n/a"
+    return "%s / %s / %s" % (num(f["p50"], 100, 2), num(f["p95"], 100, 2), num(f["max"], 100, 2))
+
+
+def batch_section(batch):
+    """bench_throws.py's statistics per closed-loop delay (its --json), as the report's table."""
+    if not batch:
+        return []
+    keys = sorted(batch, key=float)
+    S = [batch[k]["stats"] for k in keys]
+
+    def pct(x):
+        return num(None if x is None else 100.0 * x, 1, 1, " %")
+
+    def c(d, q):
+        return num((d or {}).get(q), 100, 1)
+
+    rows = [("throws (pairs) / unavoidable by the bound", lambda s: "%d (%d) / %d" % (s["throws"], s["pairs"],
+                                                                                       s["unavoidable"])),
+            ("avoidable kept >= r_d", lambda s: pct(s["avoidable_kept_r_d"])),
+            ("avoidable kept >= r_s + r_d", lambda s: pct(s["avoidable_kept_r_s_r_d"])),
+            ("avoidable closest min / p1 / p5 / median (cm)", lambda s: " / ".join(
+                c(s["avoidable_closest"], q) for q in ("min", "p1", "p5", "p50"))),
+            ("recovery p50 / p95 / max (s), not recovered", lambda s: "%s / %s / %s, %d" % (
+                num(s["recovery"]["p50"]), num(s["recovery"]["p95"]), num(s["recovery"]["max"]), s["not_recovered"])),
+            ("prediction error from the 3rd sample p50 / p95 / max (cm)", lambda s: " / ".join(
+                c(s["pred_from_3rd"], q) for q in ("p50", "p95", "max"))),
+            ("active predictions: max error (cm)", lambda s: c(s["pred_active"], "max"))]
+    out = ["", "## Throw batch (bench_throws.py)", "",
+           "| | " + " | ".join("%s ms" % k for k in keys) + " |", "|---|" + "---|" * len(keys)]
+    out += ["| %s | %s |" % (name, " | ".join(f(s) for s in S)) for name, f in rows]
     return out
 
 
@@ -247,7 +293,7 @@ def resources(runs):
     return md
 
 
-def document(runs, groups, metrics, fig_paths, missing):
+def document(runs, groups, metrics, fig_paths, missing, batch=None):
     """The whole report.md as lines. ``groups``: {link profile: [runs]}; ``fig_paths``:
     [(caption, file name)]; ``missing``: {run name or "figures": [what was not computed]}."""
     md = ["# PACED-5G mission report", "", INTRO, "", "## Runs", ""] + runs_table(runs, metrics)
@@ -262,6 +308,7 @@ def document(runs, groups, metrics, fig_paths, missing):
     for run in runs:
         md += [""] + run_details(run, metrics[run.name])
     md += resources(runs)
+    md += batch_section(batch)
     if fig_paths:
         md += ["", "## Figures"]
         for caption, fname in fig_paths:

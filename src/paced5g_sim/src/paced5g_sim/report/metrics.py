@@ -20,7 +20,7 @@ from paced5g_sim.report.run import RECOVERY_TOL, Run, load_run, most_common
 __all__ = ["Run", "load_run", "tracking_series", "tracking_rms", "estimation_series", "estimation_rms",
            "obstacle_distance_series", "throws", "obstacle_min_distance", "recovery_time", "delay_summary",
            "command_rate", "solver_summary", "fallback_summary", "edge_latency", "trace_latency", "odom_to_command",
-           "edge_cpu", "machine_load", "node_counters"]
+           "edge_cpu", "machine_load", "node_counters", "obstacle_predictions", "throw_balls"]
 
 
 def _as_run(run):
@@ -131,6 +131,70 @@ def throws(run):
     for a, b in T.intervals(t, active):
         d, tm = T.closest_approach(dist[0], dist[1], (a, b))
         out.append({"launch": a, "end": b, "min_distance": d, "t_min": tm})
+    return out
+
+
+def obstacle_predictions(run):
+    """Every ball prediction on obstacles/predicted_state, judged against that ball's ground truth
+    at the instant it is for (``t_meas + tau``): arrays ``t`` (published), ``id``, ``t_target``, ``p``
+    (n, 3), ``active``, ``samples``, ``sigma``, ``ended``, ``error`` [m] (NaN where the ball's truth is
+    unknown) and ``in_flight`` (the ball active at ``t_target``; after its flight the truth is where it
+    was last, on the floor, so a prediction flying on is an error). None without the topic."""
+    run = _as_run(run)
+    po = run.get("obstacles/predicted_state")
+    rows = [(t,) + tuple(o) for t, obs in zip(po["t"], po["obstacles"]) for o in obs] if po is not None else []
+    if not rows:
+        return None
+    t, ids, t_meas, tau = (np.array([r[k] for r in rows], dtype=float) for k in range(4))
+    out = {"t": t, "id": ids.astype(int), "t_target": t_meas + tau,
+           "p": np.array([r[4:7] for r in rows], dtype=float).reshape(-1, 3),
+           "active": np.array([bool(r[7]) for r in rows]), "samples": np.array([r[8] for r in rows], dtype=int),
+           "sigma": np.array([r[9] for r in rows], dtype=float), "ended": np.array([r[10] == "ended" for r in rows])}
+    out["error"] = np.full(len(rows), np.nan)
+    out["in_flight"] = np.zeros(len(rows), dtype=bool)
+    for i, (tb, pb, ab) in run.ball_tracks().items():
+        m = out["id"] == i
+        truth = T.interp(out["t_target"][m], tb, pb)
+        out["error"][m] = np.linalg.norm(out["p"][m] - truth, axis=1)
+        out["in_flight"][m] = T.interp(out["t_target"][m], tb, ab.astype(float)) > 0.999
+    return out
+
+
+def prediction_stats(preds, sel):
+    """Error summary of the predictions ``sel`` (a mask) [m]: from each track's 3rd sample while the
+    ball flies (p50 / p95 / max), and the largest error of an active one."""
+    first3 = sel & (preds["samples"] >= 3) & ~preds["ended"] & preds["in_flight"]
+    act = sel & preds["active"]
+    return {"from_3rd": T.percentiles(preds["error"][first3], (50, 95)),
+            "active_max": float(np.nanmax(preds["error"][act])) if np.any(act) else None,
+            "active_n": int(np.sum(act))}
+
+
+def throw_balls(run, preds=None):
+    """Per throw (as :func:`throws`): per ball seen in it, {"id", "min_distance", "t_min",
+    "prediction"}: its closest approach to the UAV and :func:`prediction_stats` of its predictions
+    for instants inside the throw (+0.5 s), with ``series`` (seconds since the throw's launch,
+    error [m], active) for the figure."""
+    run = _as_run(run)
+    act = run.actual()
+    preds = obstacle_predictions(run) if preds is None else preds
+    out = []
+    for th in throws(run):
+        span = (th["launch"], th["end"])
+        balls = []
+        for i, (tb, pb, ab) in sorted(run.ball_tracks().items()):
+            live = ab & T.in_window(tb, span)
+            if not live.any() or act is None:
+                continue
+            d = T.distance_series(act[0], act[1], tb[live], pb[live])
+            dmin, tmin = T.closest_approach(d[0], d[1], span)
+            ball = {"id": i, "min_distance": dmin, "t_min": tmin, "prediction": None, "series": None}
+            if preds is not None:
+                sel = (preds["id"] == i) & T.in_window(preds["t_target"], (span[0], span[1] + 0.5))
+                ball["prediction"] = prediction_stats(preds, sel)
+                ball["series"] = (preds["t_target"][sel] - span[0], preds["error"][sel], preds["active"][sel])
+            balls.append(ball)
+        out.append(balls)
     return out
 
 
