@@ -5,4 +5,4 @@ kind: Component
 images:
 - name: paced5g-edge
   newName: paced5g-edge
-  digest: sha256:34adc9482d53b9a0f1a13c8e6532a1ba2d4cf04e5a0540de6b8141ffecb0b956
+  digest: sha256:74223b9dbeef15510485a1691525e0626185215c021a95a5f3e401d83ab8b8ae
