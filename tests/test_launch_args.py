@@ -26,7 +26,15 @@ def test_every_declared_argument_has_a_doc(path):
     assert undocumented == [], "%s: arguments without doc=: %s" % (os.path.basename(path), undocumented)
 
 
-@pytest.mark.skipif(shutil.which("roslaunch") is None, reason="roslaunch is not on PATH (source scripts/env.sh)")
+def _ros_finds_the_workspace():
+    """roslaunch resolves $(find ...): only where the workspace is on ROS_PACKAGE_PATH (env.sh)."""
+    if shutil.which("roslaunch") is None or shutil.which("rospack") is None:
+        return False
+    return subprocess.run(["rospack", "find", "paced5g_tunnel"], stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL, timeout=60).returncode == 0
+
+
+@pytest.mark.skipif(not _ros_finds_the_workspace(), reason="ROS does not see this workspace (source scripts/env.sh)")
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=os.path.basename)
 def test_roslaunch_lists_the_arguments_with_their_docs(path):
     out = subprocess.run(["roslaunch", "--ros-args", path], stdout=subprocess.PIPE,
