@@ -105,24 +105,32 @@ class Harness:
                     res.append((self.pods[d["metadata"]["name"]].ip, names))
         return res
 
-    def start_pods(self, init_timeout=60.0):
-        """All pods at once, as a cluster does: each runs its init containers, then its container."""
+    def each_pod_at_once(self, fn):
+        """``fn(pod)`` for every pod in its own thread, as a cluster acts on pods; every pod's
+        HarnessError is collected and raised together once all are done."""
         errors = []
 
-        def bring_up(pod):
+        def run(pod):
             try:
-                pod.run_init(init_timeout)
-                pod.start()
+                fn(pod)
             except HarnessError as e:
                 errors.append(str(e))
 
-        threads = [threading.Thread(target=bring_up, args=(p,)) for p in self.pods.values()]
+        threads = [threading.Thread(target=run, args=(p,)) for p in self.pods.values()]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
         if errors:
             raise HarnessError("; ".join(errors))
+
+    def start_pods(self, init_timeout=60.0):
+        """All pods at once, as a cluster does: each runs its init containers, then its container."""
+        def bring_up(pod):
+            pod.run_init(init_timeout)
+            pod.start()
+
+        self.each_pod_at_once(bring_up)
 
     def wait_probe(self, pod, kind, want_ok=True, timeout=60.0):
         """Until the probe passes (or, want_ok False, fails); HarnessError with the pod's log if not."""

@@ -14,7 +14,6 @@ import os
 import re
 import shutil
 import subprocess
-import threading
 import time
 
 import manifests as m
@@ -214,23 +213,12 @@ class ImageHarness(Harness):
     def wait_ready(self):
         """Each pod's startupProbe, then readinessProbe, all pods at once (as a kubelet does): each
         pod's time from the bring-up's start to its first passing probe of each kind is kept."""
-        errors = []
-
         def watch(pod):
-            try:
-                for kind in ("startupProbe", "readinessProbe"):
-                    self.wait_probe(pod, kind, timeout=probe_budget(pod.container.get(kind)))
-                    pod.ready_s[kind] = round(time.monotonic() - self.t_start, 2)
-            except HarnessError as e:
-                errors.append(str(e))
+            for kind in ("startupProbe", "readinessProbe"):
+                self.wait_probe(pod, kind, timeout=probe_budget(pod.container.get(kind)))
+                pod.ready_s[kind] = round(time.monotonic() - self.t_start, 2)
 
-        threads = [threading.Thread(target=watch, args=(p,)) for p in self.pods.values()]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        if errors:
-            raise HarnessError("; ".join(errors))
+        self.each_pod_at_once(watch)
 
     def readiness(self):
         return {name: p.ready_s.get("readinessProbe") for name, p in self.pods.items()}
